@@ -1,0 +1,231 @@
+"""The ``flixpy`` command line.
+
+Results go to stdout; progress and logs go to stderr.  Input errors print one
+line ``flixpy: error: FILE:LINE: kind 'title': message`` and exit with
+status 1; usage errors exit with status 2 (click's convention).  No Python
+traceback is shown unless ``FLIXPY_DEBUG=1`` is set.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from .errors import FlixpyError
+
+__all__ = ["main", "cli"]
+
+
+def _log(msg: str) -> None:
+    click.echo(msg, err=True)
+
+
+def _quiet(msg: str) -> None:
+    pass
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="flixpy")
+def cli():
+    """flixpy: launch-vehicle modeling and flight-control analysis from Flixan .Inp files.
+
+    Typical use: 'flixpy run examples/Space_Plane' runs every input file of the
+    example and writes a systems file (.h5 and .Qdr) beside each input, plus
+    the Matlab files its 'To Matlab Format' steps ask for.
+    """
+
+
+@cli.command()
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(exists=True, path_type=Path))
+@click.option("--dataset", "-d", metavar="TITLE",
+              help="Run only the dataset with this title (a batch title runs that batch).")
+@click.option("--systems", "-s", type=click.Path(path_type=Path), metavar="FILE",
+              help="Systems file to read and write (.h5 or .Qdr); default: <input>.h5 and <input>.Qdr.")
+@click.option("--out-dir", "-o", type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for Matlab files (default: beside the input).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+def run(inputs, dataset, systems, out_dir, quiet):
+    """Run input files (.Inp) or every .Inp file in the given folders.
+
+    Each file runs its first BATCH MODE INSTRUCTIONS dataset, or with
+    --dataset only the dataset of that title, or, when it has no batch, all
+    its datasets in file order.  Prints one line per input file to stdout:
+    the systems files written.  Exit status 1 if any file failed.
+    """
+    from .runner import run_paths
+
+    if (dataset or systems) and len(inputs) > 1:
+        raise click.UsageError("--dataset and --systems need exactly one input file")
+    results, failures = run_paths(inputs, log=_quiet if quiet else _log, dataset=dataset,
+                                  systems=systems, out_dir=out_dir)
+    for r in results:
+        click.echo(f"{r.input}: {', '.join(str(p) for p in r.written)}"
+                   f" ({len(r.systems.systems)} systems, {len(r.systems.matrices)} matrices,"
+                   f" {len(r.exports)} Matlab files)")
+    if failures:
+        click.echo(f"flixpy: {len(failures)} of {len(results) + len(failures)} input files failed", err=True)
+        sys.exit(1)
+
+
+@cli.command(name="list")
+@click.argument("input", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+def list_(input):
+    """List the datasets of an input file: line, kind and title."""
+    from .inp import parse_file
+
+    inp = parse_file(input)
+    width = max(len(d.KIND) for d in inp.datasets)
+    for d in inp.datasets:
+        click.echo(f"{d.line:6d}  {d.KIND:<{width}}  {d.title}")
+
+
+def _fmt_complex(e: complex) -> str:
+    if abs(e.imag) < 1e-12 * max(1.0, abs(e)):
+        return f"{e.real: .6g}"
+    return f"{e.real: .6g} {e.imag:+.6g}j"
+
+
+@cli.command()
+@click.argument("systems", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("title", required=False)
+def show(systems, title):
+    """Show a systems file: every item with its size, or one system
+    (sizes, labels, eigenvalues) or matrix (values) by title or name."""
+    from .systems_file import load
+
+    sf = load(systems)
+    if title is None:
+        for s in sf.systems.values():
+            click.echo(f"system  {s.n_inputs:3d} in {s.n_states:4d} states {s.n_outputs:3d} out  {s.title}")
+        for m in sf.matrices.values():
+            click.echo(f"matrix  {m.shape[0]:3d} x {m.shape[1]:<3d}  {m.name:<12s}  {m.title}")
+        return
+    if sf.has_system(title):
+        s = sf.system(title)
+        click.echo(f"{s.title}\n  source: {s.source}\n  {s.n_inputs} inputs, {s.n_states} states, {s.n_outputs} outputs")
+        for name, labels in (("inputs", s.inputs), ("states", s.states), ("outputs", s.outputs)):
+            click.echo(f"  {name}:")
+            for i, lab in enumerate(labels, start=1):
+                click.echo(f"    {i:4d}  {lab}")
+        click.echo("  eigenvalues:")
+        for e in s.eigenvalues():
+            click.echo(f"    {_fmt_complex(e)}")
+        return
+    try:
+        m = sf.matrix(title)
+    except FlixpyError:
+        m = sf.matrix_by_title(title)
+    click.echo(f"{m.name}: {m.title}\n  source: {m.source}\n  {m.shape[0]} x {m.shape[1]}")
+    for row in m.values:
+        click.echo("  " + " ".join(f"{v: .8g}" for v in row))
+
+
+@cli.command()
+@click.argument("source", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("dest", type=click.Path(dir_okay=False, path_type=Path))
+def convert(source, dest):
+    """Convert a systems file between HDF5 (.h5) and text (.Qdr) by extension."""
+    from .systems_file import load, save
+
+    sf = load(source)
+    save(sf, dest)
+    click.echo(f"{dest}: {len(sf.systems)} systems, {len(sf.matrices)} matrices")
+
+
+@cli.command()
+@click.argument("systems", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("titles", nargs=-1, required=True)
+@click.option("--out-dir", "-o", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
+              show_default=True, help="Folder for the Matlab files.")
+def export(systems, titles, out_dir):
+    """Write Matlab files for chosen systems (by title: an m-file named after
+    the title) and matrices (by name: an ASCII file for 'load NAME -ascii')."""
+    from . import datasets as ds
+    from .programs.export import export as export_one
+    from .systems_file import load
+
+    sf = load(systems)
+    for t in titles:
+        if sf.has_system(t):
+            d = ds.MatlabConversion(title=t, what="System", filename=_mfile_name(t))
+        else:
+            m = sf.matrix(t) if t in sf.matrices else sf.matrix_by_title(t)
+            d = ds.MatlabConversion(title=m.title, what="Matrix", matrix_name=m.name)
+        for p in export_one(d, sf, out_dir):
+            click.echo(str(p))
+
+
+def _mfile_name(title: str) -> str:
+    """A valid Matlab function/file name made from a system title."""
+    import re
+
+    name = re.sub(r"[^A-Za-z0-9_]+", "_", title).strip("_") or "system"
+    if not name[0].isalpha():
+        name = "sys_" + name
+    return name[:60] + ".m"
+
+
+@cli.command()
+@click.argument("a", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("b", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--rtol", type=float, default=1e-9, show_default=True, help="Relative tolerance.")
+@click.option("--atol", type=float, default=0.0, show_default=True, help="Absolute tolerance.")
+def diff(a, b, rtol, atol):
+    """Compare two systems files item by item; exit 1 when they differ.
+
+    An element passes when |a - b| <= atol + rtol * |b|.
+    """
+    from .diff import diff_systems_files
+    from .systems_file import load
+
+    lines = diff_systems_files(load(a), load(b), rtol=rtol, atol=atol)
+    for line in lines:
+        click.echo(line)
+    if lines:
+        sys.exit(1)
+    click.echo(f"same within rtol={rtol:g}, atol={atol:g}", err=True)
+
+
+def _register_optional():
+    try:
+        from .cli_analysis import register
+    except ImportError:
+        return
+    register(cli)
+
+
+_register_optional()
+
+
+def main(argv=None):
+    """Entry point: run the click group, turning flixpy errors into one line."""
+    np.seterr(all="ignore")
+    try:
+        cli.main(args=argv, prog_name="flixpy", standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("flixpy: aborted", err=True)
+        sys.exit(1)
+    except click.ClickException as exc:   # usage errors: exit 2
+        exc.show()
+        sys.exit(exc.exit_code)
+    except FlixpyError as exc:
+        click.echo(f"flixpy: error: {exc}", err=True)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        click.echo("flixpy: interrupted", err=True)
+        sys.exit(130)
+    except Exception as exc:   # never a traceback for users
+        if os.environ.get("FLIXPY_DEBUG"):
+            raise
+        click.echo(f"flixpy: internal error: {type(exc).__name__}: {exc} "
+                   "(set FLIXPY_DEBUG=1 for a traceback; please report it)", err=True)
+        sys.exit(1)
+    sys.exit(0)
+
+
+if __name__ == "__main__":
+    main()

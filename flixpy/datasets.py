@@ -1,0 +1,437 @@
+"""Typed datasets: what the parser builds from a Flixan ``.Inp`` file.
+
+One class per dataset kind.  Every dataset knows the file and line it came
+from (for error messages) and its title.  Fields are named with their unit;
+angles are kept in the units of the input file (degrees), the programs
+convert.  References to other datasets, systems and matrices are kept as
+:class:`Ref` objects that carry their own line number, so that a program can
+report ``FILE:LINE: kind 'title': no system named ...``.
+
+Sign conventions and axes are written down once, in ``docs/equations.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+__all__ = [
+    "Ref", "Dataset", "Batch", "BatchStep",
+    "Engine", "Gyro", "Accelerometer", "Vane", "SloshMode", "Disturbance",
+    "AeroCoefficients", "FlightVehicle", "FlexMode", "ModalData",
+    "HydraulicActuatorB", "TFBlock", "Gain3", "TransferFunctions",
+    "SystemModification", "Connection", "Section", "Interconnection",
+    "LQRDesign", "MixingLogic", "MatlabConversion",
+]
+
+
+@dataclass
+class Ref:
+    """A reference to something by title or name, with where it was written."""
+
+    text: str
+    line: int
+
+    def __str__(self) -> str:
+        return self.text
+
+
+@dataclass
+class Dataset:
+    """Common part of every dataset.
+
+    Attributes
+    ----------
+    title : str
+        Line 2 of the dataset; the key under which its result is stored.
+    file : str
+        Input file name as shown in messages.
+    line : int
+        Line number of the header line.
+    comments : list of str
+        The ``!`` lines right after the title (without the ``!``).
+    end_line : int
+        Line number of the last line of the dataset.
+    """
+
+    KIND: ClassVar[str] = "dataset"
+    title: str = ""
+    file: str = ""
+    line: int = 0
+    comments: list[str] = field(default_factory=list)
+    end_line: int = 0
+
+    @property
+    def where(self) -> dict:
+        """Keyword arguments for :meth:`FlixpyError.located`."""
+        return {"file": self.file, "line": self.line, "kind": self.KIND, "title": self.title}
+
+
+# --------------------------------------------------------------------------- batch
+@dataclass
+class BatchStep:
+    """One line ``Keyword : Title`` of a batch.
+
+    ``kind`` is the dataset kind the keyword runs (a ``Dataset.KIND`` value),
+    or ``"retain"`` for ``Retain Matrix`` lines (``title`` is then a matrix title).
+    """
+
+    keyword: str
+    kind: str
+    title: str
+    line: int
+
+
+@dataclass
+class Batch(Dataset):
+    KIND: ClassVar[str] = "batch"
+    steps: list[BatchStep] = field(default_factory=list)
+
+    @property
+    def retained(self) -> list[BatchStep]:
+        return [s for s in self.steps if s.kind == "retain"]
+
+
+# ----------------------------------------------------------------- flight vehicle
+@dataclass
+class Engine:
+    """One TVC engine (five lines of the vehicle dataset)."""
+
+    name: str                 # e.g. "TVC Upper Right"
+    type: str                 # "Gimbaling", "Throttling" or "Single_Gimbal"
+    thrust_nominal_lb: float
+    thrust_max_lb: float
+    mount_pitch_deg: float    # Dyn: mounting (trim) angle in pitch
+    mount_yaw_deg: float      # Dzn
+    max_pitch_deg: float      # Dymax: max deflection from mount
+    max_yaw_deg: float        # Dzmax
+    mass_slug: float
+    inertia_slugft2: float    # about the gimbal
+    arm_ft: float             # engine CG to gimbal
+    gimbal_ft: np.ndarray     # (x, y, z) in vehicle reference axes
+    line: int = 0
+
+
+@dataclass
+class Gyro:
+    axis: str                 # "Roll", "Pitch" or "Yaw"
+    kind: str                 # "Attitude" or "Rate"
+    location_ft: np.ndarray
+    line: int = 0
+
+
+@dataclass
+class Accelerometer:
+    axis: str                 # "X", "Y" or "Z"
+    kind: str                 # "Position", "Velocity" or "Acceleration"
+    location_ft: np.ndarray
+    line: int = 0
+
+
+@dataclass
+class Vane:
+    location_ft: np.ndarray
+    line: int = 0
+
+
+@dataclass
+class SloshMode:
+    """Spring-mass slosh mode; frequencies are given at 1 g."""
+
+    name: str                 # first word of the label, e.g. "LOX"
+    mass_slug: float
+    freq_y_1g_rps: float
+    freq_z_1g_rps: float
+    damping_y: float
+    damping_z: float          # equal to damping_y when one value is given
+    location_ft: np.ndarray
+    line: int = 0
+
+
+@dataclass
+class Disturbance:
+    """Line 8 of the vehicle dataset.
+
+    ``kind`` is ``"gust"`` (``Gust AZ EL``: azimuth and elevation in deg),
+    ``"force"`` (``Force ux uy uz  x y z``: a force input in lb along the
+    direction (ux, uy, uz), applied at (x, y, z) ft) or ``"torque"``
+    (``Torque ux uy uz``: a torque input in ft-lb about that axis), or
+    ``"none"``.
+    """
+
+    kind: str = "none"
+    azimuth_deg: float = 0.0
+    elevation_deg: float = 0.0
+    direction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    location_ft: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    line: int = 0
+
+
+@dataclass
+class AeroCoefficients:
+    """The six aero lines, per degree (rates per deg/s), names as printed.
+
+    Each attribute is a dict from the printed coefficient name to its value,
+    in the printed order:
+
+    - axial (along -X): Cao, Ca_alf, PCa/PV, PCa/Ph, Ca_alfdot, Ca_q, Ca_bet
+    - side (along Y): Cyo, Cy_bet, Cy_r, Cy_alf, Cy_p, Cy_betdot, Cy_V
+    - normal (along Z): Czo, Cz_alf, Cz_q, Cz_bet, PCz/Ph, Cz_alfdot, PCz/PV
+    - roll: Clo, Cl_beta, Cl_betdot, Cl_p, Cl_r, Cl_alfa
+    - pitch: Cmo, Cm_alfa, Cm_alfdot, Cm_bet, Cm_q, PCm/PV, PCm/Ph
+    - yaw: Cno, Cn_beta, Cn_betdot, Cn_p, Cn_r, Cn_alfa
+    """
+
+    NAMES: ClassVar[dict[str, tuple[str, ...]]] = {
+        "axial": ("Cao", "Ca_alf", "PCa/PV", "PCa/Ph", "Ca_alfdot", "Ca_q", "Ca_bet"),
+        "side": ("Cyo", "Cy_bet", "Cy_r", "Cy_alf", "Cy_p", "Cy_betdot", "Cy_V"),
+        "normal": ("Czo", "Cz_alf", "Cz_q", "Cz_bet", "PCz/Ph", "Cz_alfdot", "PCz/PV"),
+        "roll": ("Clo", "Cl_beta", "Cl_betdot", "Cl_p", "Cl_r", "Cl_alfa"),
+        "pitch": ("Cmo", "Cm_alfa", "Cm_alfdot", "Cm_bet", "Cm_q", "PCm/PV", "PCm/Ph"),
+        "yaw": ("Cno", "Cn_beta", "Cn_betdot", "Cn_p", "Cn_r", "Cn_alfa"),
+    }
+    axial: dict[str, float] = field(default_factory=dict)
+    side: dict[str, float] = field(default_factory=dict)
+    normal: dict[str, float] = field(default_factory=dict)
+    roll: dict[str, float] = field(default_factory=dict)
+    pitch: dict[str, float] = field(default_factory=dict)
+    yaw: dict[str, float] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> float:
+        """Any coefficient by its printed name, e.g. ``aero["Cz_alf"]``."""
+        for group in (self.axial, self.side, self.normal, self.roll, self.pitch, self.yaw):
+            if name in group:
+                return group[name]
+        raise KeyError(name)
+
+
+@dataclass
+class FlightVehicle(Dataset):
+    """FLIGHT VEHICLE INPUT DATA.  Units: slug, ft, s, lb; angles in deg."""
+
+    KIND: ClassVar[str] = "flight vehicle"
+    flags: list[str] = field(default_factory=list)   # e.g. ["Body Axes Output", "Attitude=Rate Integral"]
+    attitude: str = "rate integral"                  # "rate integral" or "euler"
+    axes: str = "body"
+    mass_slug: float = 0.0
+    gravity_ftps2: float = 32.174
+    earth_radius_ft: float = 0.0
+    inertia_slugft2: np.ndarray = field(default_factory=lambda: np.zeros(6))  # Ixx Iyy Izz Ixy Ixz Iyz
+    cg_ft: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    mach: float = 0.0
+    velocity_ftps: float = 0.0
+    qbar_psf: float = 0.0
+    altitude_ft: float = 0.0
+    vdot_ftps2: float = 0.0                          # inertial acceleration Vo_dot
+    accel_ftps2: np.ndarray = field(default_factory=lambda: np.zeros(3))   # sensed Ax Ay Az
+    alpha_deg: float = 0.0
+    beta_deg: float = 0.0
+    alpha_dot_dps: float = 0.0
+    beta_dot_dps: float = 0.0
+    euler_deg: np.ndarray = field(default_factory=lambda: np.zeros(3))     # phi, theta, psi
+    rates_dps: np.ndarray = field(default_factory=lambda: np.zeros(3))     # P, Q, R
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    sref_ft2: float = 0.0
+    cbar_ft: float = 0.0
+    span_ft: float = 0.0
+    mrc_ft: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    drho_dh: float = 0.0                             # slug/ft^4
+    aero: AeroCoefficients = field(default_factory=AeroCoefficients)
+    twd: bool = False                                # "WITH TWD"
+    engines: list[Engine] = field(default_factory=list)
+    gyros: list[Gyro] = field(default_factory=list)
+    accelerometers: list[Accelerometer] = field(default_factory=list)
+    vanes: list[Vane] = field(default_factory=list)
+    slosh: list[SloshMode] = field(default_factory=list)
+    n_bending: int = 0
+    modal_title: Ref | None = None                   # title of a MODAL DATA dataset
+
+
+# --------------------------------------------------------------------- modal data
+@dataclass
+class FlexMode:
+    """One flex mode: frequency, damping, generalized mass and mode shapes.
+
+    ``shapes`` maps a location label (as written: ``"TVC Engine No: 1"``,
+    ``"Gyro No 1"``, ``"Acceleromet No 2"``, ``"Vane No 1"``, ``"Slosh LOX"``)
+    to six numbers: translations along x, y, z (ft/ft) then rotations about
+    x, y, z (rad/ft).
+    """
+
+    number: int
+    freq_rps: float
+    damping: float
+    gen_mass_slug: float
+    shapes: dict[str, np.ndarray] = field(default_factory=dict)
+    line: int = 0
+
+
+@dataclass
+class ModalData(Dataset):
+    KIND: ClassVar[str] = "modal data"
+    modes: list[FlexMode] = field(default_factory=list)
+
+
+# ---------------------------------------------------------------------- actuator
+@dataclass
+class HydraulicActuatorB(Dataset):
+    """ACTUATOR INPUT DATA ... HYDRAULIC TYPE B (units as printed)."""
+
+    KIND: ClassVar[str] = "actuator"
+    actuator_type: str = "HYDRAULIC TYPE B"
+    compensator_order: int = 0
+    compensator_coefficients: list[float] = field(default_factory=list)
+    Kav: float = 0.0     # amplifier + torque motor gain (ft-lb/rad)
+    Kact: float = 0.0    # power valve and actuator gain (ft/s per ft-lb)
+    Kt: float = 0.0      # piston ram stiffness (lb/ft)
+    R: float = 0.0       # ram moment arm about the gimbal (ft)
+    Ie: float = 0.0      # engine inertia about gimbal (slug ft^2)
+    Be: float = 0.0      # engine viscous damping (ft-lb-s)
+    Kb: float = 0.0      # gimbal bearing spring (ft-lb/rad)
+    Kl: float = 0.0      # engine mount structural stiffness (lb/ft)
+    Tc: float = 0.0      # differential pressure feedback time constant (s)
+    Kdpf: float = 0.0    # DPF linearization gain (ft-lb/lb)
+    Kfb: float = 0.0     # position feedback gain (rad/ft)
+
+
+# ------------------------------------------------------------ transfer functions
+@dataclass
+class TFBlock:
+    """One block: numerator and denominator, highest power first."""
+
+    number: int
+    numerator: list[float]
+    denominator: list[float]
+    comment: str = ""
+    line: int = 0
+
+
+@dataclass
+class Gain3:
+    """A ``to from gain`` triple of a transfer-function wiring section."""
+
+    to: int
+    source: int
+    gain: float
+    line: int = 0
+
+
+@dataclass
+class TransferFunctions(Dataset):
+    KIND: ClassVar[str] = "transfer functions"
+    domain: str = "Continuous"
+    blocks: list[TFBlock] = field(default_factory=list)
+    from_inputs: list[Gain3] = field(default_factory=list)   # block <- system input
+    from_blocks: list[Gain3] = field(default_factory=list)   # block <- block output
+    to_outputs: list[Gain3] = field(default_factory=list)    # system output <- block
+    input_labels: list[str] = field(default_factory=list)
+    output_labels: list[str] = field(default_factory=list)
+
+
+# ---------------------------------------------------------- system modification
+@dataclass
+class SystemModification(Dataset):
+    """CREATE A NEW SYSTEM FROM AN OLD SYSTEM.  Indices are 1-based; ``None``
+    means keep all in their order."""
+
+    KIND: ClassVar[str] = "system modification"
+    old: Ref | None = None
+    operation: str = ""
+    inputs: list[int] | None = None
+    states: list[int] | None = None
+    outputs: list[int] | None = None
+    inputs_line: int = 0
+    states_line: int = 0
+    outputs_line: int = 0
+
+
+# ------------------------------------------------------------- interconnection
+@dataclass
+class Connection:
+    """One explicit connection line; indices 1-based.
+
+    - section ``"inputs"``: system input ``source`` -> subsystem input ``dest``
+    - section ``"outputs"``: subsystem output ``source`` -> system output ``dest``
+    - section ``"link"``: subsystem output ``source`` -> other subsystem input ``dest``
+    """
+
+    source: int
+    dest: int
+    gain: float
+    line: int = 0
+
+
+@dataclass
+class Section:
+    """A connection section: its header, then explicit lines or one Via Matrix.
+
+    ``kind`` is ``"inputs"`` (SYSTEM INPUTS TO SUBSYSTEM k), ``"outputs"``
+    (SYSTEM OUTPUTS FROM SUBSYSTEM k) or ``"link"`` (SUBSYSTEM NO k GOES TO
+    SUBSYSTEM NO m).  ``subsystem`` is k; ``to_subsystem`` is m for links.
+    ``via`` is a matrix name (``"TVC"``, ``"I30"``) with ``via_sign`` +1/-1.
+    """
+
+    kind: str
+    subsystem: int
+    to_subsystem: int | None = None
+    connections: list[Connection] = field(default_factory=list)
+    via: Ref | None = None
+    via_sign: float = 1.0
+    comment: str = ""
+    line: int = 0
+
+
+@dataclass
+class Interconnection(Dataset):
+    KIND: ClassVar[str] = "interconnection"
+    subsystems: list[Ref] = field(default_factory=list)      # Title 1..K
+    sections: list[Section] = field(default_factory=list)
+    input_labels: list[str] = field(default_factory=list)
+    output_labels: list[str] = field(default_factory=list)
+    n_inputs: int = 0
+    n_outputs: int = 0
+    inputs_line: int = 0
+    outputs_line: int = 0
+
+
+# --------------------------------------------------------------------------- LQR
+@dataclass
+class LQRDesign(Dataset):
+    KIND: ClassVar[str] = "LQR design"
+    plant: Ref | None = None
+    criterion: str = ""              # e.g. "Criteria Optimization Output is Matrix C"
+    q_name: Ref | None = None
+    q_title: str = ""
+    r_name: Ref | None = None
+    r_title: str = ""
+    method: str = ""                 # e.g. "Continuous LQR Solution Using Laub Method"
+    gain_name: str = ""
+    gain_title: str = ""
+    gain_line: int = 0
+
+
+# ----------------------------------------------------------------- mixing logic
+@dataclass
+class MixingLogic(Dataset):
+    """MIXING LOGIC MATRIX DATA.  ``directions`` are (code, description), e.g.
+    ("P-dot", "Roll Acceleration About X Axis")."""
+
+    KIND: ClassVar[str] = "mixing logic"
+    matrix_name: str = ""
+    vehicle: Ref | None = None
+    directions: list[tuple[str, str]] = field(default_factory=list)
+    directions_line: int = 0
+
+
+# ---------------------------------------------------------------------- export
+@dataclass
+class MatlabConversion(Dataset):
+    """CONVERT TO MATLAB FORMAT.  ``what`` is ``"System"`` or ``"Matrix"``."""
+
+    KIND: ClassVar[str] = "Matlab conversion"
+    what: str = "System"
+    matrix_name: str = ""
+    filename: str = ""
+    what_line: int = 0

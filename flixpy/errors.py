@@ -1,0 +1,82 @@
+"""Errors that flixpy reports to a user.
+
+Every problem caused by the user's input (a file, a dataset, a command-line
+request) is raised as :class:`FlixpyError`.  The command-line interface prints
+it as one line and exits with status 1; it never shows a Python traceback.
+
+The message format is::
+
+    FILE:LINE: KIND 'TITLE': what was found, what was expected
+
+where each of the leading parts is left out when it is not known.
+"""
+
+from __future__ import annotations
+
+__all__ = ["FlixpyError", "InputError", "ProgramError"]
+
+
+class FlixpyError(Exception):
+    """An error in user input or in a user request.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong and what was expected.
+    file : str, optional
+        Name of the input file (as the user gave it).
+    line : int, optional
+        1-based line number in ``file``.
+    kind : str, optional
+        Dataset kind, e.g. ``"interconnection"``.
+    title : str, optional
+        Dataset title.
+    """
+
+    def __init__(self, message: str, *, file: str | None = None,
+                 line: int | None = None, kind: str | None = None,
+                 title: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.file = file
+        self.line = line
+        self.kind = kind
+        self.title = title
+
+    def located(self, *, file: str | None = None, line: int | None = None,
+                kind: str | None = None, title: str | None = None) -> "FlixpyError":
+        """Fill in the location parts that are still unknown; return self."""
+        if self.file is None:
+            self.file = file
+        if self.line is None:
+            self.line = line
+        if self.kind is None:
+            self.kind = kind
+        if self.title is None:
+            self.title = title
+        return self
+
+    def __str__(self) -> str:
+        where = ""
+        if self.file is not None:
+            where = f"{self.file}:"
+            if self.line is not None:
+                where += f"{self.line}:"
+            where += " "
+        elif self.line is not None:
+            where = f"line {self.line}: "
+        what = ""
+        if self.kind is not None and self.title is not None:
+            what = f"{self.kind} '{self.title}': "
+        elif self.title is not None:
+            what = f"'{self.title}': "
+        return f"{where}{what}{self.message}"
+
+
+class InputError(FlixpyError):
+    """The text of an input file does not follow the dataset format."""
+
+
+class ProgramError(FlixpyError):
+    """A program (vehicle, interconnection, LQR, ...) cannot do what a
+    well-formed dataset asks, e.g. a missing system or a singular loop."""

@@ -1,0 +1,245 @@
+"""Reading Flixan ``.Inp`` input files.
+
+An input file is a sequence of datasets.  Each starts with a header line in
+capitals (``INTERCONNECTION OF SYSTEMS .....``), then the title line, then
+optional ``!`` comment lines, then the body; it ends at the next header or at
+the end of the file.  :func:`parse_file` splits the file, parses every
+dataset body with its lark grammar (:mod:`flixpy.linelexer`) and builds the
+typed datasets of :mod:`flixpy.datasets` (:mod:`flixpy.transform`).
+
+Accepted: CRLF, LF or CR line ends, tabs, trailing blanks, blank lines,
+header dots of any length, Fortran numbers, commas or blanks between values.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import datasets as ds
+from .errors import FlixpyError, InputError
+
+__all__ = ["HEADERS", "InputFile", "RawDataset", "parse_file", "parse_text", "normalize_title"]
+
+#: Header prefix -> dataset class.  Matched at the start of a line.
+HEADERS: list[tuple[str, type]] = [
+    ("BATCH MODE INSTRUCTIONS", ds.Batch),
+    ("FLIGHT VEHICLE INPUT DATA", ds.FlightVehicle),
+    ("ACTUATOR INPUT DATA", ds.HydraulicActuatorB),
+    ("SYSTEM OF TRANSFER FUNCTIONS", ds.TransferFunctions),
+    ("CREATE A NEW SYSTEM FROM AN OLD SYSTEM", ds.SystemModification),
+    ("INTERCONNECTION OF SYSTEMS", ds.Interconnection),
+    ("LINEAR QUADRATIC REGULATOR STATE-FEEDBACK CONTROL DESIGN", ds.LQRDesign),
+    ("MIXING LOGIC MATRIX DATA", ds.MixingLogic),
+    ("CONVERT TO MATLAB FORMAT", ds.MatlabConversion),
+    ("MODAL DATA", ds.ModalData),
+]
+
+# A line that looks like a dataset header: capitals, then a run of dots.
+_HEADER_LIKE = re.compile(r"^[A-Z][A-Z0-9 ,/&\-]{6,}\s*\.{3,}")
+_HEADER_REST = re.compile(r"^[\s.]*(\(.*\))?[\s.]*$")
+_DEFINITIONS = re.compile(r"^Definitions\s+of\s+(Inputs|Outputs|States)\s*=\s*(.*)$", re.I)
+
+
+def normalize_title(text: str) -> str:
+    """Titles are compared after trimming and collapsing blanks."""
+    return " ".join(text.split())
+
+
+@dataclass
+class RawDataset:
+    """A dataset as split from the file, before its body is parsed."""
+
+    cls: type
+    header: str
+    header_extra: str              # text after the header words and dots
+    line: int
+    title: str = ""
+    title_line: int = 0
+    extra_titles: list[tuple[int, str]] = field(default_factory=list)
+    comments: list[str] = field(default_factory=list)
+    body: list[tuple[int, str]] = field(default_factory=list)
+    definitions: dict[str, tuple[int, int, list[str]]] = field(default_factory=dict)
+    end_line: int = 0
+
+
+@dataclass
+class InputFile:
+    """The parsed datasets of one ``.Inp`` file, in file order."""
+
+    path: Path
+    name: str
+    datasets: list[ds.Dataset]
+
+    def find(self, cls_or_kind, title: str) -> ds.Dataset | None:
+        """The dataset of this kind (class or ``KIND`` string) and title."""
+        kind = cls_or_kind if isinstance(cls_or_kind, str) else cls_or_kind.KIND
+        t = normalize_title(title)
+        for d in self.datasets:
+            if d.KIND == kind and d.title == t:
+                return d
+        return None
+
+    def titles(self, kind: str) -> list[str]:
+        return [d.title for d in self.datasets if d.KIND == kind]
+
+    @property
+    def batches(self) -> list[ds.Batch]:
+        return [d for d in self.datasets if isinstance(d, ds.Batch)]
+
+
+def read_text(path: Path, name: str | None = None) -> str:
+    """Decode an input file; refuse binary content with a clear message."""
+    name = name or str(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise FlixpyError(f"cannot read input file: {exc.strerror}", file=name) from None
+    if b"\x00" in data:
+        raise InputError("this is not a text file (it contains NUL bytes)", file=name)
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = data.decode("cp1252", errors="replace")
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    for i, line in enumerate(text.split("\n"), start=1):
+        bad = [c for c in line if ord(c) < 32 and c != "\t" or c == "\ufffd"]
+        if bad:
+            raise InputError(f"this does not look like a text input file "
+                             f"(control or undecodable character {bad[0]!r})", file=name, line=i)
+    return text
+
+
+def split_datasets(text: str, filename: str) -> list[RawDataset]:
+    """Split file text into raw datasets (header, title, comments, body)."""
+    lines = [line.expandtabs(8).rstrip() for line in text.split("\n")]
+    raws: list[RawDataset] = []
+    current: RawDataset | None = None
+    for lineno, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        hit = _match_header(line)
+        if hit is not None:
+            cls, prefix = hit
+            current = RawDataset(cls=cls, header=prefix, header_extra=line[len(prefix):].strip(" ."),
+                                 line=lineno, end_line=lineno)
+            raws.append(current)
+            continue
+        if _HEADER_LIKE.match(line):
+            known = ", ".join(p for p, _ in HEADERS)
+            raise InputError(f"unknown dataset header '{line.strip()}' (known headers: {known})",
+                             file=filename, line=lineno)
+        if current is None:
+            if line.lstrip().startswith("!"):
+                continue
+            raise InputError(f"expected a dataset header such as 'BATCH MODE INSTRUCTIONS' "
+                             f"or 'FLIGHT VEHICLE INPUT DATA', found '{line.strip()[:60]}'",
+                             file=filename, line=lineno)
+        current.end_line = lineno
+        _add_line(current, lineno, line)
+    if not raws:
+        raise InputError("the file holds no datasets (it is empty or has only comments)", file=filename)
+    for raw in raws:
+        if not raw.title:
+            raise InputError("dataset ends before its title line", file=filename, line=raw.line,
+                             kind=raw.cls.KIND)
+        if raw.cls is ds.SystemModification and not raw.extra_titles:
+            raise InputError("expected the title of the old system on line 3",
+                             file=filename, line=raw.end_line, kind=raw.cls.KIND, title=raw.title)
+    return raws
+
+
+def _match_header(line: str):
+    for prefix, cls in HEADERS:
+        if line.startswith(prefix):
+            rest = line[len(prefix):]
+            if cls is ds.HydraulicActuatorB or _HEADER_REST.match(rest) or rest.startswith((" .", ".")):
+                return cls, prefix
+    return None
+
+
+def _add_line(raw: RawDataset, lineno: int, line: str) -> None:
+    stripped = line.strip()
+    if not raw.title:
+        if stripped.startswith("!"):
+            raise InputError("expected the dataset title on the line after the header, found a comment",
+                             line=lineno, kind=raw.cls.KIND)
+        raw.title, raw.title_line = normalize_title(stripped), lineno
+        return
+    if raw.cls is ds.SystemModification and not raw.extra_titles and not stripped.startswith("!"):
+        raw.extra_titles.append((lineno, normalize_title(stripped)))
+        return
+    if stripped.startswith("!"):
+        if not raw.body and not raw.definitions:
+            raw.comments.append(stripped[1:].strip())
+        return
+    raw.body.append((lineno, stripped))
+
+
+def take_definitions(raw: RawDataset, filename: str) -> None:
+    """Move ``Definitions of X = N`` blocks and their N label lines out of the body."""
+    body, defs, i = [], {}, 0
+    lines = raw.body
+    while i < len(lines):
+        lineno, text = lines[i]
+        m = _DEFINITIONS.match(text)
+        if not m:
+            body.append((lineno, text))
+            i += 1
+            continue
+        what = m.group(1).capitalize()
+        count_text = m.group(2).strip()
+        if not re.fullmatch(r"\d+", count_text):
+            raise InputError(f"Definitions of {what}: expected a whole number after '=', found '{count_text}'",
+                             file=filename, line=lineno, kind=raw.cls.KIND, title=raw.title)
+        if what in defs:
+            raise InputError(f"Definitions of {what} given twice (first on line {defs[what][0]})",
+                             file=filename, line=lineno, kind=raw.cls.KIND, title=raw.title)
+        count = int(count_text)
+        j = i + 1
+        while j < len(lines) and not _DEFINITIONS.match(lines[j][1]):
+            j += 1
+        labels = [t for _, t in lines[i + 1:j]]
+        if len(labels) != count:
+            where = "before the next Definitions line" if j < len(lines) else "to the end of the dataset"
+            raise InputError(f"Definitions of {what} = {count}, but {len(labels)} label lines follow {where}",
+                             file=filename, line=lineno, kind=raw.cls.KIND, title=raw.title)
+        defs[what] = (lineno, count, labels)
+        i = j
+    raw.body, raw.definitions = body, defs
+
+
+def parse_text(text: str, filename: str = "<input>", path: Path | None = None) -> InputFile:
+    """Parse the text of an input file into typed datasets."""
+    from .transform import build_dataset
+
+    raws = split_datasets(text, filename)
+    datasets: list[ds.Dataset] = []
+    seen: dict[tuple[str, str], int] = {}
+    for raw in raws:
+        key = (raw.cls.KIND, raw.title)
+        if key in seen:
+            raise InputError(f"duplicate title: a {raw.cls.KIND} dataset with this title "
+                             f"is already on line {seen[key]}", file=filename, line=raw.title_line,
+                             kind=raw.cls.KIND, title=raw.title)
+        seen[key] = raw.title_line
+        if raw.cls in (ds.TransferFunctions, ds.Interconnection):
+            take_definitions(raw, filename)
+        try:
+            datasets.append(build_dataset(raw, filename))
+        except FlixpyError as exc:
+            raise exc.located(file=filename, kind=raw.cls.KIND, title=raw.title) from None
+    return InputFile(path=path or Path(filename), name=filename, datasets=datasets)
+
+
+def parse_file(path, display_name: str | None = None) -> InputFile:
+    """Parse an ``.Inp`` file.  Errors name the file as ``display_name``
+    (default: the file's name)."""
+    path = Path(path)
+    name = display_name or path.name
+    if not path.exists():
+        raise FlixpyError(f"{path}: no such input file")
+    if path.is_dir():
+        raise FlixpyError(f"{path}: is a folder, not an input file")
+    return parse_text(read_text(path, name), name, path)

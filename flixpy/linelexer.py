@@ -1,0 +1,129 @@
+"""Line-level parsing with lark.
+
+A Flixan dataset is line oriented: each line has one of a few shapes
+(``System Input 1 to Subsystem 1, Input 1, Gain= 1.0``, ``Numer 0.0 1.0``,
+...).  The grammars in ``grammar/*.lark`` therefore declare one terminal per
+*line shape* (a regular expression matched against the whole line) and rules
+for the order and repetition of lines in a dataset.  :class:`LineLexer`
+turns the body of a dataset into one token per line, using those terminals;
+lark's LALR parser checks the structure.  Fields inside a line are read by
+the transformers in :mod:`flixpy.transform`, with :func:`numbers`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from functools import lru_cache
+from importlib import resources
+
+from lark import Lark, Token
+from lark.exceptions import UnexpectedInput, UnexpectedToken
+from lark.lexer import Lexer
+
+from .errors import InputError
+
+__all__ = ["parse_lines", "numbers", "number", "NUMBER_RE"]
+
+#: A Fortran-style real: 0.2089E+08, 1.5D+03, .5, 16500., -10
+NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][+-]?\d+)?$")
+_SPLIT = re.compile(r"[,\s]+")
+BAD_LINE = "UNRECOGNIZED_LINE"
+
+
+class LineLexer(Lexer):
+    """One token per line; its type is the first terminal whose pattern
+    matches the whole line (higher lark priority first, then grammar order)."""
+
+    def __init__(self, lexer_conf):
+        terms = list(lexer_conf.terminals)
+        order = {t.name: i for i, t in enumerate(terms)}
+        terms.sort(key=lambda t: (-t.priority, order[t.name]))
+        self.patterns = [(t.name, re.compile(t.pattern.to_regexp(), re.S)) for t in terms]
+
+    def lex(self, text, parser_state=None):
+        text = getattr(text, "text", text)   # lark passes the text (or a slice of it)
+        text = getattr(text, "text", text)
+        pos = 0
+        for lineno, line in enumerate(text.split("\n"), start=1):
+            if line:
+                kind = next((name for name, rx in self.patterns if rx.fullmatch(line)), BAD_LINE)
+                yield Token(kind, line, start_pos=pos, line=lineno, column=1,
+                            end_line=lineno, end_column=len(line) + 1, end_pos=pos + len(line))
+            pos += len(line) + 1
+
+
+@lru_cache(maxsize=None)
+def _parser(grammar: str) -> Lark:
+    text = resources.files("flixpy.grammar").joinpath(f"{grammar}.lark").read_text()
+    return Lark(text, parser="lalr", lexer=LineLexer, propagate_positions=False,
+                maybe_placeholders=False)
+
+
+def parse_lines(grammar: str, lines: list[tuple[int, str]], describe: dict[str, str],
+                end_line: int):
+    """Parse ``lines`` ((file line number, text) pairs) with ``grammar``.
+
+    Returns the lark tree; token ``.line`` attributes are file line numbers.
+    Raises :class:`InputError` naming the offending line and the expected
+    line shapes (``describe`` maps terminal names to human descriptions).
+    """
+    text = "\n".join(t for _, t in lines)
+    try:
+        tree = _parser(grammar).parse(text)
+    except UnexpectedInput as exc:
+        raise _error(exc, lines, describe, end_line) from None
+    for tok in tree.scan_values(lambda v: isinstance(v, Token)):
+        tok.line = lines[tok.line - 1][0]
+    return tree
+
+
+def _error(exc, lines, describe, end_line) -> InputError:
+    expected = sorted(getattr(exc, "expected", None) or getattr(exc, "allowed", None) or [])
+    names = [describe.get(e, e) for e in expected if e != "$END"]
+    if "$END" in expected:
+        names.append("the end of the dataset")
+    want = " or ".join(names) if names else "a valid line"
+    if isinstance(exc, UnexpectedToken) and exc.token.type == "$END":
+        return InputError(f"dataset ends too early: expected {want}", line=end_line)
+    lineno = getattr(exc, "line", None)
+    if lineno is None or lineno < 1 or lineno > len(lines):
+        return InputError(f"expected {want}", line=end_line)
+    fileline, text = lines[lineno - 1]
+    shown = text if len(text) <= 60 else text[:57] + "..."
+    return InputError(f"expected {want}, found '{shown}'", line=fileline)
+
+
+def number(text: str, what: str, line: int | None = None) -> float:
+    """One Fortran-style number; NaN and infinity are refused."""
+    t = text.strip()
+    if not NUMBER_RE.match(t):
+        low = t.lower().lstrip("+-")
+        if low in ("nan", "inf", "infinity"):
+            raise InputError(f"{what}: '{t}' is not allowed (values must be finite numbers)", line=line)
+        raise InputError(f"{what}: expected a number, found '{t}'", line=line)
+    value = float(t.replace("d", "e").replace("D", "E"))
+    if not math.isfinite(value):
+        raise InputError(f"{what}: '{t}' overflows a double", line=line)
+    return value
+
+
+def numbers(text: str, what: str, line: int | None = None, count: int | None = None,
+            names: tuple[str, ...] | None = None, at_least: int | None = None) -> list[float]:
+    """Numbers separated by commas and/or blanks, with an optional count check."""
+    parts = [p for p in _SPLIT.split(text.strip()) if p]
+    if names is not None:
+        count = len(names)
+    if count is not None and len(parts) != count:
+        listed = f" ({', '.join(names)})" if names else ""
+        raise InputError(f"{what}: expected {count} values{listed}, found {len(parts)}", line=line)
+    if at_least is not None and len(parts) < at_least:
+        raise InputError(f"{what}: expected at least {at_least} values, found {len(parts)}", line=line)
+    return [number(p, what, line) for p in parts]
+
+
+def integer(text: str, what: str, line: int | None = None) -> int:
+    t = text.strip()
+    if not re.fullmatch(r"[+-]?\d+", t):
+        raise InputError(f"{what}: expected a whole number, found '{t}'", line=line)
+    return int(t)

@@ -1,0 +1,1 @@
+"""flixpy.programs."""

@@ -1,0 +1,293 @@
+"""Running the datasets of an input file: Flixan's batch mode.
+
+``run_file`` parses an ``.Inp`` file and executes, in order:
+
+- the first BATCH MODE INSTRUCTIONS dataset, line by line; or
+- the one dataset named by ``dataset=``; or
+- when the file has no batch, every dataset in file order.
+
+Each program stores what it makes in the systems file under its title
+(systems) or name (matrices).  A batch run rebuilds the systems file from
+scratch, keeping only the matrices named by ``Retain Matrix`` lines, which
+are read from the existing systems file beside the input (HDF5 ``.h5`` or
+text ``.Qdr``; the newer of the two when both exist).  A single-dataset run
+updates the existing systems file.
+
+Nothing is written until every step has succeeded: then the systems file is
+written in both forms (each atomically, by rename) and the Matlab files of
+the ``To Matlab Format`` steps are written.  A failed run leaves the
+previous systems files byte-for-byte intact.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from . import datasets as ds
+from .errors import FlixpyError
+from .inp import InputFile, normalize_title, parse_file
+from .model import Matrix, System
+from .systems_file import SystemsFile, load, save
+
+__all__ = ["run_file", "run_paths", "systems_paths", "RunResult", "input_files"]
+
+
+def _stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+@dataclass
+class RunResult:
+    """What a run made and where it wrote it."""
+
+    input: Path
+    systems: SystemsFile
+    written: list[Path] = field(default_factory=list)
+    exports: list[Path] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def systems_paths(inp_path: Path) -> tuple[Path, Path]:
+    """The HDF5 and text systems files that belong to an input file."""
+    return inp_path.with_suffix(".h5"), inp_path.with_suffix(".Qdr")
+
+
+def _existing(h5: Path, text: Path) -> Path | None:
+    have = [p for p in (h5, text) if p.exists()]
+    if not have:
+        return None
+    return max(have, key=lambda p: p.stat().st_mtime_ns)
+
+
+def input_files(paths) -> list[Path]:
+    """Expand folders into the ``.Inp`` files below them (sorted)."""
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(q for q in p.rglob("*") if q.suffix.lower() == ".inp" and q.is_file())
+            if not found:
+                raise FlixpyError(f"{p}: no .Inp files in this folder")
+            out.extend(found)
+        else:
+            out.append(p)
+    return out
+
+
+class _Run:
+    def __init__(self, inp: InputFile, store: SystemsFile, out_dir: Path, log: Callable[[str], None]):
+        self.inp = inp
+        self.store = store
+        self.out_dir = out_dir
+        self.log = log
+        self.exports: list[ds.MatlabConversion] = []
+
+    # -- lookups that report where the reference was written ------------------
+    def system(self, ref: ds.Ref, d: ds.Dataset) -> System:
+        try:
+            return self.store.system(ref.text)
+        except FlixpyError as exc:
+            raise exc.located(file=d.file, line=ref.line, kind=d.KIND, title=d.title) from None
+
+    def matrix(self, ref: ds.Ref, d: ds.Dataset) -> Matrix:
+        try:
+            return self.store.matrix(ref.text)
+        except FlixpyError as exc:
+            raise exc.located(file=d.file, line=ref.line, kind=d.KIND, title=d.title) from None
+
+    def dataset(self, cls, ref: ds.Ref, d: ds.Dataset):
+        found = self.inp.find(cls, ref.text)
+        if found is None:
+            known = self.inp.titles(cls.KIND)
+            hint = f" (known: {', '.join(known)})" if known else " (the file has none)"
+            raise FlixpyError(f"no {cls.KIND} dataset titled '{ref.text}' in this file{hint}",
+                              file=d.file, line=ref.line, kind=d.KIND, title=d.title)
+        return found
+
+    # -- one dataset ------------------------------------------------------------
+    def execute(self, d: ds.Dataset) -> str:
+        source = f"{self.inp.name}: {d.KIND} '{d.title}'"
+        try:
+            made = self._dispatch(d)
+        except FlixpyError as exc:
+            raise exc.located(**d.where) from None
+        if made is None:
+            return "queued for export"
+        made.source = source
+        if d.comments and not made.comments:
+            made.comments = list(d.comments)
+        if isinstance(made, System):
+            self.store.put_system(made)
+            return f"system: {made.n_inputs} inputs, {made.n_states} states, {made.n_outputs} outputs"
+        self.store.put_matrix(made)
+        r, c = made.shape
+        return f"matrix {made.name}: {r}x{c}"
+
+    def _dispatch(self, d: ds.Dataset):
+        if isinstance(d, ds.FlightVehicle):
+            from .programs.vehicle import build_vehicle
+            modal = self.dataset(ds.ModalData, d.modal_title, d) if d.modal_title else None
+            return build_vehicle(d, modal)
+        if isinstance(d, ds.HydraulicActuatorB):
+            from .programs.actuator import hydraulic_type_b
+            return hydraulic_type_b(d)
+        if isinstance(d, ds.TransferFunctions):
+            from .programs.tf import realize
+            return realize(d)
+        if isinstance(d, ds.SystemModification):
+            from .programs.modify import modify
+            return modify(d, self.system(d.old, d))
+        if isinstance(d, ds.Interconnection):
+            from .programs.connect import interconnect
+            return interconnect(d, self.store.system, self.store.matrix)
+        if isinstance(d, ds.LQRDesign):
+            from .programs.lqr import lqr_design
+            gain, info = lqr_design(d, self.system(d.plant, d), self.matrix(d.q_name, d),
+                                    self.matrix(d.r_name, d))
+            self._log_lqr(d, gain, info)
+            return gain
+        if isinstance(d, ds.MixingLogic):
+            from .programs.mixing import build_mixing
+            return build_mixing(d, self.dataset(ds.FlightVehicle, d.vehicle, d))
+        if isinstance(d, ds.MatlabConversion):
+            # checked now, written after the systems file: a failed run writes nothing
+            if d.what == "System":
+                self.store.system(d.title)
+            else:
+                self.store.matrix(d.matrix_name)
+            self.exports.append(d)
+            return None
+        if isinstance(d, ds.ModalData):
+            raise FlixpyError("modal data is not run by itself; a flight-vehicle dataset refers to it by title")
+        if isinstance(d, ds.Batch):
+            raise FlixpyError("a batch cannot run another batch")
+        raise FlixpyError(f"no program for {d.KIND} datasets")
+
+    def _log_lqr(self, d, gain, info):
+        ev = info.get("closed_loop_eigenvalues")
+        res = info.get("riccati_residual")
+        if ev is not None:
+            txt = ", ".join(f"{e.real:.5g}{e.imag:+.5g}j" if abs(e.imag) > 0 else f"{e.real:.5g}" for e in ev)
+            self.log(f"    closed-loop eigenvalues: {txt}")
+        if res is not None:
+            self.log(f"    Riccati residual (relative): {res:.2e}")
+        with_rows = "; ".join(" ".join(f"{v:.6g}" for v in row) for row in gain.values)
+        self.log(f"    {gain.name} = [{with_rows}]")
+
+
+def _steps(inp: InputFile, dataset: str | None):
+    """(batch or None, list of (dataset, batch line or None))."""
+    if dataset is not None:
+        title = normalize_title(dataset)
+        hits = [d for d in inp.datasets if d.title == title]
+        if not hits:
+            raise FlixpyError(f"no dataset titled '{title}' (see 'flixpy list {inp.name}')", file=inp.name)
+        makers = [d for d in hits if not isinstance(d, ds.MatlabConversion)]
+        d = (makers or hits)[0]
+        if isinstance(d, ds.Batch):
+            return d, _batch_steps(inp, d)
+        return None, [(d, None)]
+    if inp.batches:
+        b = inp.batches[0]
+        return b, _batch_steps(inp, b)
+    return None, [(d, None) for d in inp.datasets if not isinstance(d, (ds.ModalData, ds.Batch))]
+
+
+_CLASS_OF_KIND = {cls.KIND: cls for cls in (ds.FlightVehicle, ds.HydraulicActuatorB, ds.TransferFunctions,
+                                             ds.SystemModification, ds.Interconnection, ds.LQRDesign,
+                                             ds.MixingLogic, ds.MatlabConversion)}
+
+
+def _batch_steps(inp: InputFile, batch: ds.Batch):
+    steps = []
+    for s in batch.steps:
+        if s.kind == "retain":
+            continue
+        d = inp.find(s.kind, s.title)
+        if d is None:
+            known = inp.titles(s.kind)
+            hint = f" (known: {', '.join(known)})" if known else " (the file has none)"
+            raise FlixpyError(f"{s.keyword} : {s.title}: no {s.kind} dataset with this title{hint}",
+                              file=inp.name, line=s.line, kind=batch.KIND, title=batch.title)
+        steps.append((d, s.line))
+    return steps
+
+
+def run_file(path, *, dataset: str | None = None, systems: str | Path | None = None,
+             out_dir: str | Path | None = None, log: Callable[[str], None] = _stderr) -> RunResult:
+    """Run one input file; see the module docstring.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.Inp`` file.
+    dataset : str, optional
+        Run only the dataset with this title (a batch title runs that batch).
+    systems : path-like, optional
+        The systems file to write (``.h5`` or ``.Qdr``); by default both
+        ``<input>.h5`` and ``<input>.Qdr`` beside the input.
+    out_dir : path-like, optional
+        Where Matlab files go (default: the input's folder).
+    """
+    t0 = time.perf_counter()
+    path = Path(path)
+    inp = parse_file(path)
+    if systems is not None:
+        targets = [Path(systems)]
+        previous = Path(systems) if Path(systems).exists() else None
+    else:
+        targets = list(systems_paths(path))
+        previous = _existing(*targets)
+    old = load(previous) if previous is not None else SystemsFile()
+    batch, steps = _steps(inp, dataset)
+
+    if batch is not None:
+        store = SystemsFile()
+        for s in batch.retained:
+            try:
+                store.put_matrix(old.matrix_by_title(s.title))
+            except FlixpyError:
+                where = previous.name if previous else f"{targets[-1].name} (it does not exist yet)"
+                raise FlixpyError(f"Retain Matrix : {s.title}: no matrix with this title in {where}; "
+                                  "write it there in the text form (see docs/formats.md)",
+                                  file=inp.name, line=s.line, kind=batch.KIND, title=batch.title) from None
+        log(f"{inp.name}: batch '{batch.title}' ({len(steps)} steps, {len(batch.retained)} retained matrices)")
+    else:
+        store = old
+    run = _Run(inp, store, Path(out_dir) if out_dir else path.parent, log)
+    for i, (d, _line) in enumerate(steps, start=1):
+        log(f"  [{i}/{len(steps)}] {d.KIND} '{d.title}'")
+        what = run.execute(d)
+        log(f"      -> {what}")
+
+    result = RunResult(input=path, systems=store)
+    for target in targets:
+        save(store, target)
+        result.written.append(target)
+    if run.exports:
+        from .programs.export import export
+        for d in run.exports:
+            result.exports.extend(export(d, store, run.out_dir))
+    result.seconds = time.perf_counter() - t0
+    log(f"{inp.name}: wrote {', '.join(p.name for p in result.written)}"
+        + (f" and {len(result.exports)} Matlab files" if result.exports else "")
+        + f" ({result.seconds:.2f} s)")
+    return result
+
+
+def run_paths(paths, log: Callable[[str], None] = _stderr, **kw) -> tuple[list[RunResult], list[tuple[Path, FlixpyError]]]:
+    """Run several input files (folders expand to their ``.Inp`` files) in turn.
+
+    A failing file is reported and the others still run.
+    """
+    results, failures = [], []
+    for p in input_files(paths):
+        try:
+            results.append(run_file(p, log=log, **kw))
+        except FlixpyError as exc:
+            failures.append((p, exc))
+            log(f"flixpy: error: {exc}")
+    return results, failures

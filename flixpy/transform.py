@@ -1,0 +1,722 @@
+"""Transformers: from lark parse trees to the typed datasets.
+
+Each dataset kind has a grammar ``grammar/<kind>.lark`` whose terminals are
+line shapes, a table describing those shapes for error messages, and a lark
+:class:`~lark.Transformer` that reads the fields of each line and builds the
+dataset object of :mod:`flixpy.datasets`.  Counts that the grammar cannot
+see (``Number of Gyros : 3`` followed by two gyro lines) are checked here.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+from lark import Token, Transformer
+from lark.exceptions import VisitError
+
+from . import datasets as ds
+from .errors import FlixpyError, InputError
+from .linelexer import integer, number, numbers, parse_lines
+
+__all__ = ["build_dataset", "BATCH_KEYWORDS"]
+
+
+def _after_colon(tok: Token) -> str:
+    """The values of a ``label : values`` line: the text after the last colon."""
+    return str(tok).rsplit(":", 1)[1].strip()
+
+
+def _label(tok: Token) -> str:
+    return " ".join(str(tok).rsplit(":", 1)[0].split())
+
+
+class _Base(Transformer):
+    def __init__(self, raw, filename):
+        super().__init__()
+        self.raw = raw
+        self.filename = filename
+
+    def common(self) -> dict:
+        r = self.raw
+        return dict(title=r.title, file=self.filename, line=r.line, comments=list(r.comments),
+                    end_line=r.end_line)
+
+    def err(self, message: str, line: int | None) -> InputError:
+        return InputError(message, line=line)
+
+
+# ---------------------------------------------------------------------------- batch
+#: Batch keyword (lower case, blanks collapsed) -> dataset kind.
+BATCH_KEYWORDS = {
+    "retain matrix": "retain",
+    "flight vehicle": ds.FlightVehicle.KIND,
+    "actuator model": ds.HydraulicActuatorB.KIND,
+    "transf-function": ds.TransferFunctions.KIND,
+    "transf-functions": ds.TransferFunctions.KIND,
+    "system modification": ds.SystemModification.KIND,
+    "system connection": ds.Interconnection.KIND,
+    "lqr control design": ds.LQRDesign.KIND,
+    "mixing matrix": ds.MixingLogic.KIND,
+    "to matlab format": ds.MatlabConversion.KIND,
+}
+_BATCH_PRINTED = ("Retain Matrix, Flight Vehicle, Actuator Model, Transf-Function(s), "
+                  "System Modificat, System Connection, LQR Control Des, Mixing Matrix, "
+                  "To Matlab Format")
+
+
+def batch_kind(keyword: str) -> str | None:
+    kw = " ".join(keyword.lower().split())
+    for canon, kind in BATCH_KEYWORDS.items():
+        if kw == canon or (len(kw) >= 9 and canon.startswith(kw)):
+            return kind
+    return None
+
+
+class BatchT(_Base):
+    DESCRIBE = {"STEP": "a 'Keyword : Title' line"}
+
+    def step(self, items):
+        tok = items[0]
+        keyword, title = str(tok).split(":", 1)
+        kind = batch_kind(keyword)
+        if kind is None:
+            raise self.err(f"unknown batch keyword '{keyword.strip()}' (known: {_BATCH_PRINTED})", tok.line)
+        title = " ".join(title.split())
+        if not title:
+            raise self.err(f"'{keyword.strip()}': expected a title after ':'", tok.line)
+        return ds.BatchStep(keyword=" ".join(keyword.split()), kind=kind, title=title, line=tok.line)
+
+    def start(self, items):
+        return ds.Batch(steps=list(items), **self.common())
+
+
+# --------------------------------------------------------------------- flight vehicle
+def _vec(values, n, what, line):
+    return np.array(numbers(values, what, line, count=n))
+
+
+class VehicleT(_Base):
+    DESCRIBE = {
+        "TEXT_LINE": "the flags line (e.g. 'Body Axes Output, Attitude=Rate Integral') or the modal-data title",
+        "MASS": "the 'Vehicle Mass ... : m g Re' line",
+        "INERTIA": "the 'Moments and products of Inertias ... : Ixx Iyy Izz Ixy Ixz Iyz' line",
+        "CG": "the 'CG location ... : Xcg Ycg Zcg' line",
+        "FLIGHT": "the 'Vehicle Mach Number, Velocity, Dynamic Pressure, Altitude' line",
+        "ACCEL": "the 'Inertial Acceleration Vo_dot, Sensed Body Axes Accelerations' line",
+        "ANGLES": "the 'Angles of Attack and Sideslip' line",
+        "ATTITUDE": "the 'Vehicle Attitude Euler Angles ..., Body Rates' line",
+        "DISTURBANCE": "the 'Wind Gust ... : Gust AZ EL' line",
+        "SURFACE": "the 'Surface Reference Area, Mean Aerodynamic Chord, Wing Span' line",
+        "MRC": "the 'Aero Moment Reference Center' line",
+        "AERO_X": "the aero force line 'Along -X'", "AERO_Y": "the aero force line 'Along Y'",
+        "AERO_Z": "the aero force line 'Along Z'", "AERO_ROLL": "the aero moment line 'Roll:'",
+        "AERO_PITCH": "the aero moment line 'Pitch:'", "AERO_YAW": "the aero moment line 'Yaw :'",
+        "N_ENGINES": "the 'Number of Thruster Engines ... : N WITH/NO TWD' line",
+        "ENGINE": "a 'TVC Engine No: k ... : NAME TYPE' line",
+        "THRUST": "the 'Engine Nominal Thrust, and Maximum Thrust' line",
+        "MOUNT": "the 'Mounting Angles ..., Maximum Deflections' line",
+        "ENGINE_MASS": "the 'Eng Mass, Inertia about Gimbal, Moment Arm' line",
+        "GIMBAL": "the 'Gimbal location ...' line",
+        "N_GYROS": "'Number of Gyros'", "GYRO": "a 'Gyro No k ...' line",
+        "N_ACCELEROMETERS": "'Number of Accelerometers'", "ACCELEROMETER": "an 'Acceleromet No k ...' line",
+        "N_VANES": "'Number of Vane Sensors'", "VANE": "a 'Vane No k ...' line",
+        "N_SLOSH": "'Number of Slosh Modes'", "SLOSH": "a '<NAME> Slosh Mass ...' line",
+        "N_BENDING": "'Number of Bending Modes'",
+    }
+    ATTITUDE_FLAGS = {"attitude=rate integral": "rate integral", "attitude=euler angles": "euler",
+                      "attitude=euler": "euler"}
+    AXES_FLAGS = {"body axes output": "body", "stability axes output": "stability"}
+    ENGINE_TYPES = {"gimbaling": "Gimbaling", "throttling": "Throttling", "single_gimbal": "Single_Gimbal"}
+
+    def flags(self, items):
+        tok = items[0]
+        out = {"flags": [], "attitude": "euler", "axes": "body"}
+        for part in str(tok).split(","):
+            flag = " ".join(part.split())
+            if not flag:
+                continue
+            key = re.sub(r"\s*=\s*", "=", flag.lower())
+            if key in self.ATTITUDE_FLAGS:
+                out["attitude"] = self.ATTITUDE_FLAGS[key]
+            elif key in self.AXES_FLAGS:
+                out["axes"] = self.AXES_FLAGS[key]
+            else:
+                raise self.err(f"unknown flag '{flag}' in the flags line (known: Body Axes Output, "
+                               "Stability Axes Output, Attitude=Rate Integral, Attitude=Euler Angles)", tok.line)
+            out["flags"].append(flag)
+        return out
+
+    def trim(self, t):
+        m, g, re_ = numbers(_after_colon(t[0]), "vehicle mass line", t[0].line, names=("mass", "g", "Re"))
+        inertia = _vec(_after_colon(t[1]), 6, "inertia line (Ixx Iyy Izz Ixy Ixz Iyz)", t[1].line)
+        cg = _vec(_after_colon(t[2]), 3, "CG line (Xcg Ycg Zcg)", t[2].line)
+        mach, v, q, h = numbers(_after_colon(t[3]), "flight condition line", t[3].line,
+                                names=("Mach", "Vo", "Qbar", "Altitude"))
+        acc = numbers(_after_colon(t[4]), "acceleration line", t[4].line, names=("Vo_dot", "Ax", "Ay", "Az"))
+        ang = numbers(_after_colon(t[5]), "angles line", t[5].line,
+                      names=("alpha", "beta", "alpha_dot", "beta_dot"))
+        att = numbers(_after_colon(t[6]), "attitude line", t[6].line,
+                      names=("Phi_o", "Thet_o", "Psi_o", "Po", "Qo", "Ro"))
+        dist = self._disturbance(t[7])
+        s, c, b = numbers(_after_colon(t[8]), "reference area line", t[8].line, names=("Sref", "MAC", "span"))
+        mrc = numbers(_after_colon(t[9]), "moment reference center line", t[9].line,
+                      names=("Xmrc", "Ymrc", "Zmrc", "Partial_rho/Partial_H"))
+        if m <= 0:
+            raise self.err(f"vehicle mass must be positive, found {m}", t[0].line)
+        return dict(mass_slug=m, gravity_ftps2=g, earth_radius_ft=re_, inertia_slugft2=inertia, cg_ft=cg,
+                    mach=mach, velocity_ftps=v, qbar_psf=q, altitude_ft=h, vdot_ftps2=acc[0],
+                    accel_ftps2=np.array(acc[1:]), alpha_deg=ang[0], beta_deg=ang[1],
+                    alpha_dot_dps=ang[2], beta_dot_dps=ang[3], euler_deg=np.array(att[:3]),
+                    rates_dps=np.array(att[3:]), disturbance=dist, sref_ft2=s, cbar_ft=c, span_ft=b,
+                    mrc_ft=np.array(mrc[:3]), drho_dh=mrc[3])
+
+    def _disturbance(self, tok):
+        text = _after_colon(tok)
+        parts = text.split(None, 1)
+        word = parts[0].lower() if parts else "none"
+        rest = parts[1] if len(parts) > 1 else ""
+        if word == "gust":
+            az, el = numbers(rest, "gust line", tok.line, names=("azimuth", "elevation"))
+            return ds.Disturbance(kind="gust", azimuth_deg=az, elevation_deg=el, line=tok.line)
+        if word == "force":
+            v = numbers(rest, "force disturbance line", tok.line, names=("ux", "uy", "uz", "x", "y", "z"))
+            return ds.Disturbance(kind="force", direction=np.array(v[:3]), location_ft=np.array(v[3:]),
+                                  line=tok.line)
+        if word == "torque":
+            v = numbers(rest, "torque disturbance line", tok.line, names=("ux", "uy", "uz"))
+            return ds.Disturbance(kind="torque", direction=np.array(v), line=tok.line)
+        if word in ("none", "no"):
+            return ds.Disturbance(kind="none", line=tok.line)
+        raise self.err(f"disturbance line: expected 'Gust AZ EL', 'Force ux uy uz x y z', "
+                       f"'Torque ux uy uz' or 'None', found '{text}'", tok.line)
+
+    def aero(self, t):
+        groups = {}
+        for tok, (group, names) in zip(t, ds.AeroCoefficients.NAMES.items()):
+            vals = numbers(_after_colon(tok), f"aero {group} coefficients", tok.line, names=names)
+            groups[group] = dict(zip(names, vals))
+        return {"aero": ds.AeroCoefficients(**groups)}
+
+    def engine(self, t):
+        head = t[0]
+        m = re.match(r"TVC\s+Engine\s+No\s*:?\s*(\d+)", str(head), re.I)
+        words = _after_colon(head).split()
+        if len(words) < 2 or words[-1].lower() not in self.ENGINE_TYPES:
+            raise self.err("engine line: expected 'NAME TYPE' after ':' with TYPE one of Gimbaling, "
+                           f"Throttling, Single_Gimbal, found '{_after_colon(head)}'", head.line)
+        thrust = numbers(_after_colon(t[1]), "engine thrust line", t[1].line, names=("nominal", "maximum"))
+        mount = numbers(_after_colon(t[2]), "mounting angles line", t[2].line,
+                        names=("Dyn", "Dzn", "Dymax", "Dzmax"))
+        mass = numbers(_after_colon(t[3]), "engine mass line", t[3].line, names=("mass", "inertia", "arm"))
+        gimbal = _vec(_after_colon(t[4]), 3, "gimbal location line", t[4].line)
+        return int(m.group(1)), ds.Engine(
+            name=" ".join(words[:-1]), type=self.ENGINE_TYPES[words[-1].lower()],
+            thrust_nominal_lb=thrust[0], thrust_max_lb=thrust[1], mount_pitch_deg=mount[0],
+            mount_yaw_deg=mount[1], max_pitch_deg=mount[2], max_yaw_deg=mount[3], mass_slug=mass[0],
+            inertia_slugft2=mass[1], arm_ft=mass[2], gimbal_ft=gimbal, line=head.line)
+
+    def engines(self, t):
+        head, blocks = t[0], t[1:]
+        words = _after_colon(head).split()
+        if not words:
+            raise self.err("expected the number of engines after ':'", head.line)
+        n = integer(words[0], "number of engines", head.line)
+        flag = " ".join(words[1:]).upper()
+        if flag not in ("", "WITH TWD", "NO TWD"):
+            raise self.err(f"expected 'WITH TWD' or 'NO TWD' after the number of engines, found '{flag}'",
+                           head.line)
+        self._count(n, blocks, "Number of Thruster Engines", "engine blocks", head.line)
+        for k, (number_, eng) in enumerate(blocks, start=1):
+            if number_ != k:
+                raise self.err(f"engine blocks out of order: expected 'TVC Engine No: {k}', found No: {number_}",
+                               eng.line)
+        return {"twd": flag == "WITH TWD", "engines": [e for _, e in blocks]}
+
+    def _count(self, n, items, what, noun, line):
+        if n != len(items):
+            raise self.err(f"{what} = {n}, but {len(items)} {noun} follow", line)
+
+    def _counted(self, t, what, noun, make):
+        if not t:
+            return []
+        head, lines = t[0], t[1:]
+        n = integer(_after_colon(head), what, head.line)
+        self._count(n, lines, what, noun, head.line)
+        return [make(tok) for tok in lines]
+
+    def gyros(self, t):
+        def make(tok):
+            words = _after_colon(tok).split(None, 2)
+            if len(words) < 3 or words[0].capitalize() not in ("Roll", "Pitch", "Yaw") \
+                    or words[1].capitalize() not in ("Attitude", "Rate"):
+                raise self.err("gyro line: expected '(Roll|Pitch|Yaw) (Attitude|Rate) x y z' after ':', "
+                               f"found '{_after_colon(tok)}'", tok.line)
+            return ds.Gyro(axis=words[0].capitalize(), kind=words[1].capitalize(),
+                           location_ft=_vec(words[2], 3, "gyro location", tok.line), line=tok.line)
+        return {"gyros": self._counted(t, "Number of Gyros", "gyro lines", make)}
+
+    def accelerometers(self, t):
+        def make(tok):
+            words = _after_colon(tok).split(None, 2)
+            axis = words[0][0].upper() if words else ""
+            kinds = {"pos": "Position", "vel": "Velocity", "acc": "Acceleration"}
+            kind = kinds.get(words[1][:3].lower()) if len(words) > 1 else None
+            if len(words) < 3 or axis not in "XYZ" or not re.fullmatch(r"[XYZxyz](-?axis)?", words[0]) \
+                    or kind is None:
+                raise self.err("accelerometer line: expected '(X|Y|Z)-axis (Position|Velocity|Acceler) x y z' "
+                               f"after ':', found '{_after_colon(tok)}'", tok.line)
+            return ds.Accelerometer(axis=axis, kind=kind,
+                                    location_ft=_vec(words[2], 3, "accelerometer location", tok.line),
+                                    line=tok.line)
+        return {"accelerometers": self._counted(t, "Number of Accelerometers", "accelerometer lines", make)}
+
+    def vanes(self, t):
+        def make(tok):
+            return ds.Vane(location_ft=_vec(_after_colon(tok), 3, "vane location", tok.line), line=tok.line)
+        return {"vanes": self._counted(t, "Number of Vane Sensors", "vane lines", make)}
+
+    def slosh(self, t):
+        def make(tok):
+            name = str(tok).split()[0]
+            vals = numbers(_after_colon(tok), f"{name} slosh line", tok.line)
+            if len(vals) == 7:
+                m, wy, wz, z, x, y, zz = vals
+                zy = zz_ = z
+                loc = (x, y, zz)
+            elif len(vals) == 8:
+                m, wy, wz, zy, zz_, x, y, zl = vals
+                loc = (x, y, zl)
+            else:
+                raise self.err(f"{name} slosh line: expected 7 values (mass, Wy, Wz, zeta, Xsl, Ysl, Zsl) "
+                               f"or 8 (with zeta-y and zeta-z), found {len(vals)}", tok.line)
+            if m <= 0 or wy <= 0 or wz <= 0:
+                raise self.err(f"{name} slosh line: mass and frequencies must be positive", tok.line)
+            return ds.SloshMode(name=name, mass_slug=m, freq_y_1g_rps=wy, freq_z_1g_rps=wz,
+                                damping_y=zy, damping_z=zz_, location_ft=np.array(loc), line=tok.line)
+        return {"slosh": self._counted(t, "Number of Slosh Modes", "slosh lines", make)}
+
+    def bending(self, t):
+        if not t:
+            return {}
+        head = t[0]
+        n = integer(_after_colon(head), "Number of Bending Modes", head.line)
+        if n > 0 and len(t) < 2:
+            raise self.err(f"Number of Bending Modes = {n}: expected the title of the modal data "
+                           "on the next line", head.line)
+        if n == 0 and len(t) > 1:
+            raise self.err("Number of Bending Modes = 0, but a modal-data title follows", t[1].line)
+        out = {"n_bending": n}
+        if n > 0:
+            out["modal_title"] = ds.Ref(" ".join(str(t[1]).split()), t[1].line)
+        return out
+
+    def start(self, items):
+        fields = {}
+        for part in items:
+            fields.update(part)
+        return ds.FlightVehicle(**self.common(), **fields)
+
+
+# ------------------------------------------------------------------------ modal data
+class ModalT(_Base):
+    DESCRIBE = {"N_MODES": "'Number of Modes : n'",
+                "MODE_HEADER": "a 'MODE # k ... : frequency damping generalized-mass' line",
+                "SHAPE": "a mode-shape line 'LOCATION : 6 values'"}
+
+    def mode(self, t):
+        head = t[0]
+        k = int(re.match(r"MODE\s*#?\s*(\d+)", str(head), re.I).group(1))
+        w, z, mg = numbers(_after_colon(head), f"mode {k}", head.line,
+                           names=("frequency", "damping", "generalized mass"))
+        if w <= 0 or mg <= 0:
+            raise self.err(f"mode {k}: frequency and generalized mass must be positive", head.line)
+        shapes = {}
+        for tok in t[1:]:
+            loc = _label(tok)
+            if loc in shapes:
+                raise self.err(f"mode {k}: location '{loc}' given twice", tok.line)
+            shapes[loc] = np.array(numbers(_after_colon(tok), f"mode {k} shape at '{loc}'", tok.line,
+                                           names=("phi_x", "phi_y", "phi_z", "sigma_x", "sigma_y", "sigma_z")))
+        return ds.FlexMode(number=k, freq_rps=w, damping=z, gen_mass_slug=mg, shapes=shapes, line=head.line)
+
+    def start(self, t):
+        head, modes = t[0], t[1:]
+        n = integer(_after_colon(head), "Number of Modes", head.line)
+        if n != len(modes):
+            raise self.err(f"Number of Modes = {n}, but {len(modes)} MODE blocks follow", head.line)
+        for k, mode in enumerate(modes, start=1):
+            if mode.number != k:
+                raise self.err(f"modes out of order: expected MODE # {k}, found # {mode.number}", mode.line)
+        return ds.ModalData(modes=modes, **self.common())
+
+
+# -------------------------------------------------------------------------- actuator
+class ActuatorT(_Base):
+    DESCRIBE = {"COLUMN_HEADER": "the 'Symbol Parameter Description (Units) Value' line",
+                "PARAMETER": "a parameter line 'SYMBOL description (units) value'"}
+    SYMBOLS = ("C(s)", "Kav", "Kact", "Kt", "R", "Ie", "Be", "Kb", "Kl", "Tc", "Kdpf", "Kfb")
+    SUPPORTED = ("HYDRAULIC TYPE B",)
+
+    def parameter(self, t):
+        return t[0]
+
+    def start(self, items):
+        atype = " ".join(self.raw.header_extra.split()).upper()
+        if atype not in self.SUPPORTED:
+            raise self.err(f"actuator type '{atype or '(none)'}' is not supported "
+                           f"(supported: {', '.join(self.SUPPORTED)})", self.raw.line)
+        params = [t for t in items if isinstance(t, Token) and t.type == "PARAMETER"]
+        got, lines = {}, {}
+        lookup = {s.lower(): s for s in self.SYMBOLS}
+        for tok in params:
+            sym = str(tok).split()[0]
+            canon = lookup.get(sym.lower())
+            if canon is None:
+                raise self.err(f"unknown actuator parameter '{sym}' (expected: {', '.join(self.SYMBOLS)})", tok.line)
+            if canon in got:
+                raise self.err(f"actuator parameter {canon} given twice (first on line {lines[canon]})", tok.line)
+            words = str(tok).split()
+            if canon == "C(s)":
+                tail = []
+                for w in reversed(words[1:]):
+                    if not re.fullmatch(r"[+-]?(\d+\.?\d*|\.\d+)([eEdD][+-]?\d+)?", w):
+                        break
+                    tail.insert(0, w)
+                if not tail:
+                    raise self.err("C(s) line: expected the compensator order as the last value", tok.line)
+                got[canon] = [number(w, "C(s)", tok.line) for w in tail]
+            else:
+                got[canon] = number(words[-1], f"actuator parameter {canon}", tok.line)
+            lines[canon] = tok.line
+        missing = [s for s in self.SYMBOLS if s not in got]
+        if missing:
+            raise self.err(f"actuator parameters missing: {', '.join(missing)}", self.raw.end_line)
+        comp = got.pop("C(s)")
+        order = comp[0]
+        if order != int(order) or order < 0:
+            raise self.err(f"C(s): compensator order must be 0, 1 or 2, found {order}", lines["C(s)"])
+        return ds.HydraulicActuatorB(actuator_type=atype, compensator_order=int(order),
+                                     compensator_coefficients=comp[1:], **got, **self.common())
+
+
+# ------------------------------------------------------------------ transfer functions
+class TransferFunctionsT(_Base):
+    DESCRIBE = {"DOMAIN": "the time domain line 'Continuous'",
+                "BLOCK_HEADER": "a block header 'TF. Block # k ... Order of Numer, Denom= n d'",
+                "NUMER": "a 'Numer c ... c' line", "DENOM": "a 'Denom c ... c' line",
+                "FROM_INPUT_HEADER": "'Block #, from Input #, Gain'",
+                "FROM_BLOCK_HEADER": "'Block #, from Block #, Gain'",
+                "TO_OUTPUT_HEADER": "'Outpt #, from Block #, Gain'",
+                "SEPARATOR": "a dotted separator line", "TRIPLE": "a 'to from gain' line"}
+
+    def domain(self, t):
+        return ("domain", " ".join(str(t[0]).split()))
+
+    def block(self, t):
+        head, num, den = t
+        m = re.match(r"TF\.?\s*Block\s*#?\s*(\d+)(.*?)Order\s+of\s+Numer\s*,?\s*Denom\s*=?(.*)$", str(head), re.I)
+        if not m:
+            raise self.err("block header: expected 'TF. Block # k ... Order of Numer, Denom= n d'", head.line)
+        k = int(m.group(1))
+        orders = numbers(m.group(3), f"block {k} orders", head.line, names=("numerator order", "denominator order"))
+        n, d = (int(o) for o in orders)
+        if n != orders[0] or d != orders[1] or n < 0 or d < 0:
+            raise self.err(f"block {k}: orders must be whole numbers >= 0", head.line)
+        numer = numbers(str(num)[5:], f"block {k} numerator", num.line)
+        denom = numbers(str(den)[5:], f"block {k} denominator", den.line, count=d + 1)
+        if len(numer) not in (n + 1, d + 1):
+            raise self.err(f"block {k} numerator: expected {d + 1} coefficients (padded to the denominator) "
+                           f"or {n + 1}, found {len(numer)}", num.line)
+        if len(numer) == d + 1 and any(c != 0.0 for c in numer[:d - n]):
+            raise self.err(f"block {k} numerator: order is {n} but a coefficient of a higher power is not zero",
+                           num.line)
+        if denom[0] == 0.0:
+            raise self.err(f"block {k} denominator: the leading coefficient (s^{d}) is zero", den.line)
+        return ds.TFBlock(number=k, numerator=numer, denominator=denom,
+                          comment=" ".join(m.group(2).split()), line=head.line)
+
+    def triple(self, t):
+        tok = t[0]
+        parts = re.split(r"[,\s]+", str(tok).strip())
+        to = integer(parts[0], "wiring line", tok.line)
+        src = integer(parts[1], "wiring line", tok.line)
+        gain = number(parts[2], "wiring line gain", tok.line)
+        if to < 1 or src < 1:
+            raise self.err(f"wiring line: indices must be 1 or more, found {to} {src}", tok.line)
+        return ds.Gain3(to=to, source=src, gain=gain, line=tok.line)
+
+    def from_inputs(self, t):
+        return ("from_inputs", t[1:])
+
+    def from_blocks(self, t):
+        return ("from_blocks", t[1:])
+
+    def to_outputs(self, t):
+        return ("to_outputs", t[1:])
+
+    def separator(self, t):
+        return None
+
+    def start(self, items):
+        out = ds.TransferFunctions(**self.common())
+        for item in items:
+            if isinstance(item, ds.TFBlock):
+                out.blocks.append(item)
+            elif isinstance(item, tuple):
+                key, value = item
+                if key == "domain":
+                    out.domain = value
+                else:
+                    getattr(out, key).extend(value)
+        defs = self.raw.definitions
+        if "Inputs" in defs:
+            out.input_labels = defs["Inputs"][2]
+        if "Outputs" in defs:
+            out.output_labels = defs["Outputs"][2]
+        if "States" in defs:
+            raise self.err("Definitions of States is not used in a transfer-function dataset", defs["States"][0])
+        return out
+
+
+# ---------------------------------------------------------------- system modification
+class ModificationT(_Base):
+    DESCRIBE = {"OPERATION": "the operation line 'TRUNCATE OR REORDER THE SYSTEM INPUTS, STATES, AND OUTPUTS'",
+                "EXTRACT": "an 'Extract Inputs|States|Outputs : i j k' line"}
+
+    def extract(self, t):
+        tok = t[0]
+        m = re.match(r"Extract\s+(Inputs|States|Outputs)\s*:(.*)$", str(tok), re.I)
+        what = m.group(1).lower()
+        idx = []
+        for w in re.split(r"[,\s]+", m.group(2).strip()):
+            if w:
+                i = integer(w, f"Extract {what.capitalize()}", tok.line)
+                if i < 1:
+                    raise self.err(f"Extract {what.capitalize()}: indices start at 1, found {i}", tok.line)
+                idx.append(i)
+        if not idx:
+            raise self.err(f"Extract {what.capitalize()}: expected at least one index", tok.line)
+        return what, idx, tok.line
+
+    def start(self, items):
+        out = ds.SystemModification(**self.common())
+        line, old = self.raw.extra_titles[0]
+        out.old = ds.Ref(old, line)
+        out.operation = " ".join(str(items[0]).split())
+        for what, idx, line in items[1:]:
+            if getattr(out, what) is not None:
+                raise self.err(f"Extract {what.capitalize()} given twice", line)
+            setattr(out, what, idx)
+            setattr(out, f"{what}_line", line)
+        return out
+
+
+# --------------------------------------------------------------------- interconnection
+_GAIN = re.compile(r"Gain\s*=\s*(\S+)(.*)$", re.I)
+
+
+class InterconnectionT(_Base):
+    DESCRIBE = {"TITLES_HEADER": "'Titles of Systems to be Combined'",
+                "TITLE_LINE": "a 'Title k <system title>' line",
+                "SIN_HEADER": "'SYSTEM INPUTS TO SUBSYSTEM k'",
+                "SOUT_HEADER": "'SYSTEM OUTPUTS FROM SUBSYSTEM k'",
+                "LINK_HEADER": "'SUBSYSTEM NO k GOES TO SUBSYSTEM NO m'",
+                "VIA": "a 'Via Matrix +NAME' line",
+                "SIN": "'System Input i to Subsystem k, Input j, Gain= g'",
+                "SOUT": "'System Output o from Subsystem k, Output j, Gain= g'",
+                "LINK": "'Subsystem k, Output j to Subsystem m, Input i, Gain= g'"}
+
+    def subsystem(self, t):
+        tok = t[0]
+        m = re.match(r"Title\s+(\d+)\s+(.*)$", str(tok))
+        return int(m.group(1)), ds.Ref(" ".join(m.group(2).split()), tok.line)
+
+    def _gain(self, tok):
+        m = _GAIN.search(str(tok))
+        return number(m.group(1), "gain", tok.line)
+
+    def sin(self, t):
+        tok = t[0]
+        i, k, j = (int(x) for x in re.match(r"System\s+Input\s+(\d+)\s+to\s+Subsystem\s+(\d+)\s*,\s*Input\s+(\d+)",
+                                            str(tok), re.I).groups())
+        return k, ds.Connection(source=i, dest=j, gain=self._gain(tok), line=tok.line)
+
+    def sout(self, t):
+        tok = t[0]
+        o, k, j = (int(x) for x in re.match(r"System\s+Output\s+(\d+)\s+from\s+Subsystem\s+(\d+)\s*,\s*Output\s+(\d+)",
+                                            str(tok), re.I).groups())
+        return k, ds.Connection(source=j, dest=o, gain=self._gain(tok), line=tok.line)
+
+    def link(self, t):
+        tok = t[0]
+        k, j, m_, i = (int(x) for x in re.match(
+            r"Subsystem\s+(\d+)\s*,\s*Output\s+(\d+)\s+to\s+Subsystem\s+(\d+)\s*,\s*Input\s+(\d+)", str(tok), re.I).groups())
+        return (k, m_), ds.Connection(source=j, dest=i, gain=self._gain(tok), line=tok.line)
+
+    def via(self, t):
+        tok = t[0]
+        m = re.match(r"Via\s+Matrix\s*([+-]?)\s*([A-Za-z_][A-Za-z0-9_]*)(.*)$", str(tok), re.I)
+        return ("via", -1.0 if m.group(1) == "-" else 1.0, ds.Ref(m.group(2), tok.line))
+
+    def _section(self, kind, t, pattern):
+        head = t[0]
+        nums = [int(x) for x in re.match(pattern, str(head), re.I).groups()[:2] if x]
+        rest = re.match(pattern, str(head), re.I).groups()[-1]
+        sec = ds.Section(kind=kind, subsystem=nums[0], to_subsystem=nums[1] if len(nums) > 1 else None,
+                         comment=" ".join(rest.split()), line=head.line)
+        for item in t[1:]:
+            if isinstance(item, tuple) and item[0] == "via":
+                sec.via_sign, sec.via = item[1], item[2]
+                continue
+            key, conn = item
+            expect = (sec.subsystem, sec.to_subsystem) if kind == "link" else sec.subsystem
+            if key != expect:
+                names = {"inputs": "subsystem", "outputs": "subsystem", "link": "subsystems"}
+                raise self.err(f"connection to {names[kind]} {key} under the section header for "
+                               f"{names[kind]} {expect} (line {head.line})", conn.line)
+            sec.connections.append(conn)
+        return sec
+
+    def inputs_section(self, t):
+        return self._section("inputs", t, r"SYSTEM\s+INPUTS\s+TO\s+SUBSYSTEM\s+(\d+)()(.*)$")
+
+    def outputs_section(self, t):
+        return self._section("outputs", t, r"SYSTEM\s+OUTPUTS\s+FROM\s+SUBSYSTEM\s+(\d+)()(.*)$")
+
+    def link_section(self, t):
+        return self._section("link", t, r"SUBSYSTEM\s+NO\.?\s*(\d+)\s+GOES\s+TO\s+SUBSYSTEM\s+NO\.?\s*(\d+)(.*)$")
+
+    def start(self, items):
+        out = ds.Interconnection(**self.common())
+        for item in items[1:]:
+            if isinstance(item, tuple):
+                k, ref = item
+                if k != len(out.subsystems) + 1:
+                    raise self.err(f"expected 'Title {len(out.subsystems) + 1}', found 'Title {k}'", ref.line)
+                out.subsystems.append(ref)
+            else:
+                out.sections.append(item)
+        K = len(out.subsystems)
+        for sec in out.sections:
+            for k in (sec.subsystem, sec.to_subsystem):
+                if k is not None and not 1 <= k <= K:
+                    raise self.err(f"subsystem {k} does not exist (there are {K}: Title 1..{K})", sec.line)
+        defs = self.raw.definitions
+        for what, attr in (("Inputs", "input"), ("Outputs", "output")):
+            if what in defs:
+                line, n, labels = defs[what]
+                setattr(out, f"{attr}_labels", labels)
+                setattr(out, f"n_{attr}s", n)
+                setattr(out, f"{attr}s_line", line)
+            else:
+                kind = "inputs" if what == "Inputs" else "outputs"
+                secs = [s for s in out.sections if s.kind == kind]
+                if any(s.via is not None for s in secs):
+                    raise self.err(f"Definitions of {what} is needed: the system {kind} come through "
+                                   "Via Matrix, which does not fix their number", self.raw.end_line)
+                setattr(out, f"n_{attr}s", max((c.source if kind == "inputs" else c.dest
+                                                for s in secs for c in s.connections), default=0))
+        if "States" in defs:
+            raise self.err("Definitions of States is not used in an interconnection dataset", defs["States"][0])
+        return out
+
+
+# -------------------------------------------------------------------------------- LQR
+class LQRT(_Base):
+    DESCRIBE = {"PLANT": "'Plant Model Used to Design the Control System from: <title>'",
+                "CRITERION": "the criterion line 'Criteria Optimization Output is Matrix C'",
+                "Q_WEIGHT": "'State Penalty Weight (Qc) is Matrix: NAME TITLE'",
+                "R_WEIGHT": "'Control Penalty Weight (Rc) is Matrix: NAME TITLE'",
+                "METHOD": "the method line 'Continuous LQR Solution Using Laub Method'",
+                "GAIN": "'LQR State-Feedback Control Gain Matrix NAME TITLE'"}
+
+    def _name_title(self, text, tok, what):
+        words = text.split(None, 1)
+        if not words or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", words[0]):
+            raise self.err(f"{what}: expected a matrix name (letters, digits, _) then its title, found '{text}'",
+                           tok.line)
+        return words[0], " ".join(words[1].split()) if len(words) > 1 else ""
+
+    def start(self, t):
+        plant, crit, q, r, method, gain = t
+        title = " ".join(str(plant).split(":", 1)[1].split())
+        if not title:
+            raise self.err("expected the plant system title after ':'", plant.line)
+        qn, qt = self._name_title(str(q).split(":", 1)[1].strip(), q, "state weight")
+        rn, rt = self._name_title(str(r).split(":", 1)[1].strip(), r, "control weight")
+        gtext = re.split(r"Gain\s+Matrix", str(gain), maxsplit=1, flags=re.I)[1].strip()
+        gn, gt = self._name_title(gtext, gain, "gain matrix")
+        return ds.LQRDesign(plant=ds.Ref(title, plant.line), criterion=" ".join(str(crit).split()),
+                            q_name=ds.Ref(qn, q.line), q_title=qt, r_name=ds.Ref(rn, r.line), r_title=rt,
+                            method=" ".join(str(method).split()), gain_name=gn, gain_title=gt or gn,
+                            gain_line=gain.line, **self.common())
+
+
+# ------------------------------------------------------------------------ mixing logic
+class MixingT(_Base):
+    DESCRIBE = {"NAME_LINE": "the matrix name (one word, e.g. TVC)",
+                "TEXT_LINE": "the flight-vehicle title",
+                "DIRECTION": "a control direction line such as 'Q-dot Pitch Acceleration About Y Axis'"}
+
+    def vehicle_title(self, t):
+        return ds.Ref(" ".join(str(t[0]).split()), t[0].line)
+
+    def direction(self, t):
+        tok = t[0]
+        words = str(tok).split(None, 1)
+        return words[0], words[1].strip() if len(words) > 1 else "", tok.line
+
+    def start(self, items):
+        name, vehicle, dirs = items[0], items[1], items[2:]
+        return ds.MixingLogic(matrix_name=str(name).strip(), vehicle=vehicle,
+                              directions=[(c, d) for c, d, _ in dirs], directions_line=dirs[0][2],
+                              **self.common())
+
+
+# ---------------------------------------------------------------------- Matlab export
+class MatlabT(_Base):
+    DESCRIBE = {"SYSTEM_LINE": "'System' (then the m-file name)", "MATRIX_LINE": "'Matrix NAME'",
+                "FILENAME": "the m-file name"}
+
+    def system(self, t):
+        what, fname = t
+        name = str(fname).strip()
+        if not name.lower().endswith(".m"):
+            raise self.err(f"expected an m-file name ending in .m, found '{name}'", fname.line)
+        return ds.MatlabConversion(what="System", filename=name, what_line=what.line, **self.common())
+
+    def matrix(self, t):
+        what = t[0]
+        name = str(what).split()[1]
+        fname = str(t[1]).strip() if len(t) > 1 else ""
+        return ds.MatlabConversion(what="Matrix", matrix_name=name, filename=fname, what_line=what.line,
+                                   **self.common())
+
+
+# ---------------------------------------------------------------------------- dispatch
+_KINDS = {
+    ds.Batch: ("batch", BatchT),
+    ds.FlightVehicle: ("flight_vehicle", VehicleT),
+    ds.ModalData: ("modal_data", ModalT),
+    ds.HydraulicActuatorB: ("actuator", ActuatorT),
+    ds.TransferFunctions: ("transfer_functions", TransferFunctionsT),
+    ds.SystemModification: ("system_modification", ModificationT),
+    ds.Interconnection: ("interconnection", InterconnectionT),
+    ds.LQRDesign: ("lqr_design", LQRT),
+    ds.MixingLogic: ("mixing_logic", MixingT),
+    ds.MatlabConversion: ("matlab_conversion", MatlabT),
+}
+
+
+def build_dataset(raw, filename: str) -> ds.Dataset:
+    """Parse the body of a raw dataset and build its typed dataset."""
+    grammar, transformer = _KINDS[raw.cls]
+    end = raw.end_line
+    tree = parse_lines(grammar, raw.body, transformer.DESCRIBE, end)
+    try:
+        return transformer(raw, filename).transform(tree)
+    except VisitError as exc:        # lark wraps errors raised in callbacks
+        if isinstance(exc.orig_exc, FlixpyError):
+            raise exc.orig_exc from None
+        raise

@@ -1,0 +1,2 @@
+"""The lark grammars of the Flixan dataset kinds, shipped as package data
+(installed as ``flixpy.grammar``)."""
