@@ -1,0 +1,27 @@
+"""Shared fixtures: paths of the bundled example and a scratch copy of it."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples" / "Space_Plane"
+T20_DIR = EXAMPLES / "System_Design" / "T20"
+T82_DIR = EXAMPLES / "Analysis_Models" / "T82"
+T20_INP = T20_DIR / "Design_T20.Inp"
+T82_INP = T82_DIR / "Space_Plane_T82.Inp"
+
+
+@pytest.fixture
+def t20_copy(tmp_path):
+    """A scratch copy of the T20 design folder (input and retained weights)."""
+    for f in ("Design_T20.Inp", "Design_T20.Qdr"):
+        shutil.copy(T20_DIR / f, tmp_path / f)
+    return tmp_path / "Design_T20.Inp"
+
+
+@pytest.fixture
+def t82_copy(tmp_path):
+    shutil.copy(T82_INP, tmp_path / T82_INP.name)
+    return tmp_path / T82_INP.name
