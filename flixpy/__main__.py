@@ -1,0 +1,5 @@
+"""``python -m flixpy`` is the ``flixpy`` command."""
+
+from .cli import main
+
+main()
