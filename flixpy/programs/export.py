@@ -1,0 +1,270 @@
+"""CONVERT TO MATLAB FORMAT: systems as m-functions, matrices as ASCII files.
+
+A *system* becomes an m-file holding a function with no arguments that
+returns the four state-space matrices::
+
+    function [A,B,C,D] = pitch_rb_t20
+    % Pitch Design Model
+    % Inputs  (1):
+    %   1  Pitch TVC Command (DQ_tvc)
+    ...
+    A = [
+      0  1
+      -2.5  -0.10000000000000001
+    ];
+
+so that Matlab and Octave scripts call it as ``[Ap,Bp,Cp,Dp] = pitch_rb_t20;``.
+
+A *matrix* becomes a plain ASCII numeric file ``<NAME>.mat`` (one matrix row
+per line, ``%.16e``, the layout of Matlab's ``save -ascii -double``), which
+``load NAME -ascii`` reads into a variable ``NAME``:
+
+- Matlab's ``load NAME`` with no extension looks for ``NAME.mat``;
+- Octave (checked with 7.3) looks for a file named exactly ``NAME`` first and
+  then for ``NAME.mat``.
+
+``NAME.mat`` is therefore the one name both read.  (A stale file named
+exactly ``NAME`` in the same folder would shadow it in Octave.)
+
+Numbers are written with 17 significant digits, which read back to the same
+double.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+import unicodedata
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FlixpyError
+from ..model import Matrix, System
+
+__all__ = ["system_to_mfile", "matrix_to_ascii", "export", "matrix_filename",
+           "check_matlab_identifier", "MATLAB_KEYWORDS"]
+
+#: Words Matlab reserves (``iskeyword``); they cannot name a function or variable.
+MATLAB_KEYWORDS = frozenset("""
+break case catch classdef continue else elseif end for function global if
+otherwise parfor persistent return spmd switch try while
+""".split())
+
+#: Matlab's ``namelengthmax``.
+MATLAB_NAME_MAX = 63
+
+_RE_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_PER_LINE = 6  # numbers per physical line of an m-file matrix row
+
+
+def check_matlab_identifier(name: str, what: str) -> str:
+    """Return ``name`` if it is a valid Matlab identifier, else raise.
+
+    Parameters
+    ----------
+    name : str
+    what : str
+        What the name is for, e.g. ``"m-file name"``, used in the message.
+
+    Raises
+    ------
+    FlixpyError
+        Unless ``name`` is a letter followed by letters, digits and ``_``,
+        at most 63 characters, and not a Matlab keyword.
+    """
+    if not _RE_IDENT.match(name):
+        raise FlixpyError(f"{what} {name!r} is not a valid Matlab name: it must start "
+                          f"with a letter and contain only letters, digits and _")
+    if len(name) > MATLAB_NAME_MAX:
+        raise FlixpyError(f"{what} {name!r} is {len(name)} characters long; Matlab "
+                          f"names have at most {MATLAB_NAME_MAX}")
+    if name in MATLAB_KEYWORDS:
+        raise FlixpyError(f"{what} {name!r} is a Matlab keyword")
+    return name
+
+
+def _function_name(filename: str) -> str:
+    base = Path(str(filename)).name
+    stem, ext = os.path.splitext(base)
+    if ext and ext != ".m":
+        raise FlixpyError(f"m-file name {base!r} must end in .m")
+    return check_matlab_identifier(stem if ext else base, "m-file name")
+
+
+def _comment(text: str) -> str:
+    """Text safe for one Matlab ``%`` comment line."""
+    return "".join(" " if unicodedata.category(ch) in ("Cc", "Zl", "Zp", "Cs") else ch
+                   for ch in str(text)).rstrip()
+
+
+def _num(x: float) -> str:
+    # %.17g reads back to the same double; never a leading '+', so that a
+    # row "1 -2" is two elements in Matlab's bracket syntax.
+    return "%.17g" % float(x)
+
+
+def _matlab_matrix(name: str, a: np.ndarray) -> list[str]:
+    r, c = a.shape
+    if r == 0 or c == 0:
+        return [f"{name} = zeros({r},{c});"]
+    lines = [f"{name} = ["]
+    for row in a.tolist():
+        cells = [_num(v) for v in row]
+        chunks = [cells[i:i + _PER_LINE] for i in range(0, c, _PER_LINE)]
+        for k, chunk in enumerate(chunks):
+            tail = " ..." if k < len(chunks) - 1 else ""
+            lines.append(("   " if k == 0 else "       ") + "  ".join(chunk) + tail)
+    lines.append("];")
+    return lines
+
+
+def system_to_mfile(system: System, filename: str, origin: str | None = None) -> str:
+    """The text of an m-file ``function [A,B,C,D] = NAME`` for ``system``.
+
+    Parameters
+    ----------
+    system : System
+    filename : str
+        The m-file name, e.g. ``"pitch_rb_t20.m"`` (``.m`` may be left out);
+        the function name is the file name without ``.m`` and must be a valid
+        Matlab identifier.
+    origin : str, optional
+        Where the system came from (e.g. the systems-file name), written as
+        a comment.
+
+    Returns
+    -------
+    str
+        The m-file text (LF line ends, final newline).
+
+    Raises
+    ------
+    FlixpyError
+        If the name is not a valid Matlab identifier.
+    """
+    fname = _function_name(filename)
+    lines = [f"function [A,B,C,D] = {fname}",
+             f"% {_comment(system.title)}"]
+    lines += [f"% {_comment(c)}" for c in system.comments]
+    if system.source:
+        lines.append(f"% Source: {_comment(system.source)}")
+    lines.append("% Converted by flixpy" + (f" from {_comment(origin)}" if origin else ""))
+    for what, labels in (("Inputs ", system.inputs), ("States ", system.states),
+                         ("Outputs", system.outputs)):
+        lines.append(f"% {what} ({len(labels)}):")
+        width = len(str(len(labels)))
+        lines += [f"%   {str(i + 1).rjust(width)}  {_comment(x)}"
+                  for i, x in enumerate(labels)]
+    for letter, a in zip("ABCD", (system.A, system.B, system.C, system.D)):
+        lines += _matlab_matrix(letter, a)
+    lines.append("end")
+    return "\n".join(lines) + "\n"
+
+
+def matrix_to_ascii(matrix: Matrix) -> str:
+    """The text of an ASCII matrix file that ``load NAME -ascii`` reads.
+
+    One matrix row per line, each element as ``%.16e`` (17 significant
+    digits, exact for doubles) preceded by three blanks, like Matlab's
+    ``save -ascii -double``.
+
+    Parameters
+    ----------
+    matrix : Matrix
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    FlixpyError
+        For an empty (0 x k or k x 0) matrix: an empty ASCII file is not
+        read back by Octave (``file seems to be empty``) and cannot carry
+        the shape.
+    """
+    r, c = matrix.shape
+    if r == 0 or c == 0:
+        raise FlixpyError(f"matrix {matrix.name} is empty ({r} X {c}); an ASCII "
+                          f"matrix file cannot hold an empty matrix")
+    return "".join("".join("   %.16e" % v for v in row) + "\n"
+                   for row in matrix.values.tolist())
+
+
+def matrix_filename(name: str) -> str:
+    """File name for the ASCII export of the matrix ``name``: ``NAME.mat``."""
+    return check_matlab_identifier(name, "matrix name") + ".mat"
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except OSError as e:
+        raise FlixpyError(f"cannot write {path}: {e.strerror or e}") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def export(ds, sf, out_dir) -> list[Path]:
+    """Run a CONVERT TO MATLAB FORMAT dataset.
+
+    Parameters
+    ----------
+    ds : flixpy.datasets.MatlabConversion
+        ``ds.what`` is ``"System"`` (``ds.title`` is the system title,
+        ``ds.filename`` the m-file name) or ``"Matrix"`` (``ds.matrix_name``
+        names the matrix).
+    sf : flixpy.systems_file.SystemsFile
+    out_dir : str or path-like
+        Folder for the files (created if needed).  An m-file name with a
+        folder part is taken relative to it.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    FlixpyError
+        Located at the dataset: unknown system or matrix, bad names.
+    """
+    out_dir = Path(out_dir)
+    what = (ds.what or "").strip().lower()
+    try:
+        if what == "system":
+            if not ds.filename:
+                raise FlixpyError("no m-file name: a System conversion needs the "
+                                  "m-file name on its 4th line")
+            text = system_to_mfile(sf.system(ds.title), ds.filename,
+                                   origin=sf.path.name if sf.path else None)
+            rel = Path(ds.filename)
+            if rel.suffix != ".m":
+                rel = rel.with_name(rel.name + ".m")
+            target = out_dir / rel
+        elif what == "matrix":
+            if not ds.matrix_name:
+                raise FlixpyError("no matrix name: expected 'Matrix NAME'")
+            mat = sf.matrix(ds.matrix_name)
+            target = out_dir / matrix_filename(mat.name)
+            text = matrix_to_ascii(mat)
+        else:
+            raise FlixpyError(f"expected 'System' or 'Matrix NAME', found {ds.what!r}")
+        _write_atomic(target, text)
+    except FlixpyError as e:
+        raise e.located(**ds.where) from None
+    return [target]

@@ -1,0 +1,185 @@
+"""Matlab export: m-file text, ASCII matrix files, the CONVERT dataset runner."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from flixpy.datasets import MatlabConversion
+from flixpy.errors import FlixpyError
+from flixpy.model import Matrix, System
+from flixpy.programs.export import (check_matlab_identifier, export, matrix_filename,
+                                    matrix_to_ascii, system_to_mfile)
+from flixpy.systems_file import SystemsFile
+
+
+def plant(n=3, m=2, p=2, seed=0, title="Pitch Design Model"):
+    rng = np.random.default_rng(seed)
+    return System(title, rng.normal(size=(n, n)) * 1e3, rng.normal(size=(n, m)),
+                  rng.normal(size=(p, n)), rng.normal(size=(p, m)) * 1e-7,
+                  inputs=[f"in {i}" for i in range(m)], states=[f"st {i}" for i in range(n)],
+                  outputs=[f"out {i}" for i in range(p)], source="T20.Inp: vehicle",
+                  comments=["line one"])
+
+
+def parse_mfile(text: str) -> dict[str, np.ndarray]:
+    """A tiny reader for the m-files the exporter writes."""
+    lines = text.splitlines()
+    assert re.fullmatch(r"function \[A,B,C,D\] = [A-Za-z]\w*", lines[0])
+    out, i = {}, 1
+    while i < len(lines):
+        s = lines[i]
+        m = re.fullmatch(r"([ABCD]) = zeros\((\d+),(\d+)\);", s)
+        if m:
+            out[m.group(1)] = np.zeros((int(m.group(2)), int(m.group(3))))
+        elif re.fullmatch(r"[ABCD] = \[", s):
+            name, rows, cur = s[0], [], []
+            i += 1
+            while lines[i] != "];":
+                t = lines[i].strip()
+                cont = t.endswith("...")
+                cur += [float(x) for x in t.removesuffix("...").split()]
+                if not cont:
+                    rows.append(cur)
+                    cur = []
+                i += 1
+            out[name] = np.array(rows)
+        else:
+            assert s.startswith("%") or s == "end", s
+        i += 1
+    assert lines[-1] == "end"
+    return out
+
+
+def test_mfile_text_parses_back_exactly():
+    s = plant(n=4, m=9, p=3)
+    s.A[0, 0] = -0.0
+    s.A[1, 1] = 5e-324
+    s.A[2, 2] = 1.7976931348623157e308
+    text = system_to_mfile(s, "pitch_rb_t20.m")
+    assert text.startswith("function [A,B,C,D] = pitch_rb_t20\n% Pitch Design Model\n")
+    got = parse_mfile(text)
+    for x in "ABCD":
+        assert got[x].shape == getattr(s, x).shape
+        assert got[x].tobytes() == getattr(s, x).tobytes()
+    assert "% Inputs  (9):" in text and "%   1  in 0" in text and "%   9  in 8" in text
+    assert "% States  (4):" in text and "% Outputs (3):" in text
+    assert "% Source: T20.Inp: vehicle" in text and "% line one" in text
+
+
+def test_mfile_empty_matrices():
+    s = System("static", np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), [[1.0, 2.0]])
+    text = system_to_mfile(s, "gain")
+    assert "A = zeros(0,0);" in text and "B = zeros(0,2);" in text
+    assert "C = zeros(1,0);" in text
+    assert parse_mfile(text)["D"].tolist() == [[1.0, 2.0]]
+
+
+def test_mfile_comments_are_safe():
+    s = System("title\nwith newline %{", [[1.0]], [[1.0]], [[1.0]], [[0.0]],
+               inputs=["a\rb"], states=["%{"], outputs=["}%"])
+    text = system_to_mfile(s, "x.m")
+    for line in text.splitlines():
+        assert line.strip() != "%{" and line.strip() != "%}"
+    parse_mfile(text)
+
+
+@pytest.mark.parametrize("name", ["1abc.m", "_x.m", "a-b.m", "a b.m", "end.m", "x.txt",
+                                  "a" * 64 + ".m", "", "é.m"])
+def test_bad_mfile_names(name):
+    with pytest.raises(FlixpyError):
+        system_to_mfile(plant(), name)
+
+
+def test_identifier_rule():
+    assert check_matlab_identifier("Kq_t20", "x") == "Kq_t20"
+    assert check_matlab_identifier("a" * 63, "x")
+    for bad in ("", "9a", "a.b", "for", "a$"):
+        with pytest.raises(FlixpyError):
+            check_matlab_identifier(bad, "x")
+
+
+def test_matrix_ascii_exact():
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(3, 4)) * 10.0 ** rng.integers(-300, 300, size=(3, 4))
+    v[0, 0] = -0.0
+    text = matrix_to_ascii(Matrix("K", "Gain", v))
+    rows = text.splitlines()
+    assert len(rows) == 3
+    back = np.array([[float(x) for x in r.split()] for r in rows])
+    assert back.tobytes() == v.tobytes()
+    assert rows[0].startswith("   -0.0000000000000000e+00")
+
+
+def test_matrix_ascii_empty_refused():
+    with pytest.raises(FlixpyError, match="empty"):
+        matrix_to_ascii(Matrix("E", "empty", np.zeros((0, 3))))
+
+
+def test_matrix_filename():
+    assert matrix_filename("TVC") == "TVC.mat"
+    with pytest.raises(FlixpyError):
+        matrix_filename("bad name")
+
+
+def _sf():
+    return SystemsFile([plant(title="Pitch Design Model")],
+                       [Matrix("Kq_t20", "Pitch LQR State-Feedback Controller",
+                               [[1.5, -2.0, 3e-9]]),
+                        Matrix("TVC", "TVC Matrix", np.eye(2))])
+
+
+def test_export_system(tmp_path):
+    ds = MatlabConversion(title="Pitch Design Model", file="T20.Inp", line=195,
+                          what="System", filename="pitch_rb_t20.m")
+    paths = export(ds, _sf(), tmp_path)
+    assert paths == [tmp_path / "pitch_rb_t20.m"]
+    got = parse_mfile(paths[0].read_text())
+    np.testing.assert_array_equal(got["A"], _sf().system("Pitch Design Model").A)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_export_matrix(tmp_path):
+    ds = MatlabConversion(title="Pitch LQR State-Feedback Controller", file="T20.Inp",
+                          line=200, what="Matrix", matrix_name="Kq_t20")
+    paths = export(ds, _sf(), tmp_path / "out")
+    assert paths == [tmp_path / "out" / "Kq_t20.mat"]
+    back = np.loadtxt(paths[0], ndmin=2)
+    np.testing.assert_array_equal(back, [[1.5, -2.0, 3e-9]])
+
+
+def test_export_overwrites_atomically(tmp_path):
+    ds = MatlabConversion(title="TVC Matrix", what="Matrix", matrix_name="TVC")
+    (tmp_path / "TVC.mat").write_text("old")
+    export(ds, _sf(), tmp_path)
+    assert np.loadtxt(tmp_path / "TVC.mat").tolist() == [[1.0, 0.0], [0.0, 1.0]]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["TVC.mat"]
+
+
+def test_export_unknown_system_is_located(tmp_path):
+    ds = MatlabConversion(title="Pitch Design Modle", file="T20.Inp", line=195,
+                          what="System", filename="p.m")
+    with pytest.raises(FlixpyError) as ei:
+        export(ds, _sf(), tmp_path)
+    e = ei.value
+    assert (e.file, e.line, e.kind, e.title) == ("T20.Inp", 195, "Matlab conversion",
+                                                 "Pitch Design Modle")
+    assert "no system titled 'Pitch Design Modle'" in str(e)
+    assert "did you mean 'Pitch Design Model'" in str(e)
+    assert str(e).startswith("T20.Inp:195: Matlab conversion 'Pitch Design Modle': ")
+    assert not list(tmp_path.iterdir())
+
+
+def test_export_unknown_matrix_and_bad_names_are_located(tmp_path):
+    for ds in (MatlabConversion(title="x", file="f.Inp", line=7, what="Matrix",
+                                matrix_name="Kq"),
+               MatlabConversion(title="Pitch Design Model", file="f.Inp", line=7,
+                                what="System", filename="2bad.m"),
+               MatlabConversion(title="Pitch Design Model", file="f.Inp", line=7,
+                                what="System", filename=""),
+               MatlabConversion(title="x", file="f.Inp", line=7, what="Vector")):
+        with pytest.raises(FlixpyError) as ei:
+            export(ds, _sf(), tmp_path)
+        assert ei.value.file == "f.Inp" and ei.value.line == 7
