@@ -115,10 +115,14 @@ def show(systems, title):
         for e in s.eigenvalues():
             click.echo(f"    {_fmt_complex(e)}")
         return
-    try:
-        m = sf.matrix(title)
-    except FlixpyError:
-        m = sf.matrix_by_title(title)
+    m = sf.matrices.get(title) or next((m for m in sf.matrices.values() if m.title == title), None)
+    if m is None:
+        import difflib
+
+        known = sf.titles + sf.names + [m.title for m in sf.matrices.values()]
+        close = difflib.get_close_matches(title, known, n=3, cutoff=0.6)
+        hint = (" (did you mean " + ", ".join(f"'{c}'" for c in close) + "?)") if close else ""
+        raise FlixpyError(f"{systems}: no system titled '{title}' and no matrix with that name or title{hint}")
     click.echo(f"{m.name}: {m.title}\n  source: {m.source}\n  {m.shape[0]} x {m.shape[1]}")
     for row in m.values:
         click.echo("  " + " ".join(f"{v: .8g}" for v in row))
