@@ -16,6 +16,7 @@ import math
 import re
 from functools import lru_cache
 from importlib import resources
+from pathlib import Path
 
 from lark import Lark, Token
 from lark.exceptions import UnexpectedInput, UnexpectedToken
@@ -53,9 +54,19 @@ class LineLexer(Lexer):
             pos += len(line) + 1
 
 
+def grammar_text(grammar: str) -> str:
+    """The text of ``grammar/<grammar>.lark``: installed as the package data
+    ``flixpy.grammar``, or, when flixpy is imported from a source checkout,
+    the top-level ``grammar/`` folder beside the package."""
+    try:
+        return resources.files("flixpy.grammar").joinpath(f"{grammar}.lark").read_text()
+    except ModuleNotFoundError:
+        return (Path(__file__).resolve().parent.parent / "grammar" / f"{grammar}.lark").read_text()
+
+
 @lru_cache(maxsize=None)
 def _parser(grammar: str) -> Lark:
-    text = resources.files("flixpy.grammar").joinpath(f"{grammar}.lark").read_text()
+    text = grammar_text(grammar)
     return Lark(text, parser="lalr", lexer=LineLexer, propagate_positions=False,
                 maybe_placeholders=False)
 
