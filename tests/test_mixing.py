@@ -97,7 +97,7 @@ def test_unknown_direction_lists_known_codes():
     ds.directions = [("W-dot", "nonsense")]
     with pytest.raises(FlixpyError, match="P-dot, Q-dot, R-dot") as info:
         build_mixing(ds, v)
-    assert info.value.kind == "mixing logic" and info.value.line == 95
+    assert info.value.kind == "mixing logic" and info.value.line == ds.directions_line == 90
     with pytest.raises(FlixpyError, match="unknown control direction"):
         mixing_matrix(v, ["X-dot"])
 
