@@ -1,0 +1,538 @@
+"""Frequency response of state-space systems, exact and fast.
+
+The engine evaluates
+
+    G(jw) = C (jw I - A)^-1 B + D
+
+for every frequency of a grid, for any real state-space model: defective
+(rigid-body double integrators), with repeated eigenvalues (identical
+actuators in parallel), lightly damped (slosh and flex modes) or unstable.
+
+Algorithm (see ``docs/analysis.md``):
+
+1. Complex Schur form ``A = Q T Q^H`` (backward stable, orthogonal).
+2. Block diagonalization in the manner of Bavely and Stewart (1979): the
+   Schur form is split, eigenvalue cluster by eigenvalue cluster, by solving
+   the triangular Sylvester equation ``T11 X - X T22 = -T12``.  A split is
+   refused when ``max|X|`` exceeds :data:`SPLIT_BOUND`; the cluster then
+   grows by the nearest remaining eigenvalue (moved next to it with a Schur
+   reordering) and the split is tried again.  Close or defective eigenvalues
+   (Jordan blocks, identical actuators) therefore stay together in one small
+   triangular block and are never diagonalized by an ill-conditioned
+   eigenvector matrix.
+3. Per frequency chunk: 1x1 clusters give the modal sum
+   ``sum_k c_k b_k / (jw - l_k)`` as one matrix product; larger clusters are
+   solved by back substitution on their triangular block, vectorized over
+   the frequencies (or per point with LAPACK ``ztrtrs`` for big clusters).
+   Cost is linear in the number of frequencies, memory is bounded by the
+   chunk size.
+4. Accuracy check on every call: at a handful of frequencies (spread over
+   the grid, the largest responses and the points nearest to the lightly
+   damped poles) the result is compared with a direct dense solve of
+   ``(jw I - A) X = B``.  When the deviation exceeds what the conditioning
+   of ``jw I - A`` explains, the whole grid is recomputed with the
+   backward-stable fallback: the Schur form without any block
+   diagonalization, a triangular solve per frequency.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from scipy.linalg import lapack
+
+from ..errors import FlixpyError
+
+__all__ = ["default_grid", "freq_response", "system_freq_response",
+           "FrequencyEvaluator", "FreqInfo", "SPLIT_BOUND"]
+
+#: Largest accepted ``max|X|`` of a Sylvester solution when splitting a
+#: cluster off the Schur form (Bavely-Stewart bound).
+SPLIT_BOUND = 1.0e3
+#: Clusters larger than this are solved per frequency with LAPACK instead of
+#: vectorized back substitution; a cluster never grows beyond
+#: :data:`MAX_CLUSTER` eigenvalues by splitting (the rest stays one block).
+VECTOR_CLUSTER = 24
+MAX_CLUSTER = 48
+#: Target number of complex elements of one chunk of work (memory bound).
+CHUNK_ELEMENTS = 2_000_000
+
+_EPS = np.finfo(float).eps
+
+
+def default_grid() -> np.ndarray:
+    """The seed's frequency grid: ``logspace(-3, 3, 44000)`` rad/s.
+
+    Returns
+    -------
+    ndarray
+        44 000 logarithmically spaced frequencies from 1e-3 to 1e3 rad/s.
+    """
+    return np.logspace(-3.0, 3.0, 44000)
+
+
+@dataclass
+class FreqInfo:
+    """How a frequency response was computed and how accurate it is.
+
+    Attributes
+    ----------
+    method : str
+        ``"block-diagonal"`` (fast path), ``"schur"`` (fallback) or
+        ``"static"`` (no states).
+    clusters : list of int
+        Sizes of the diagonal blocks used.
+    check_points : int
+        Number of frequencies compared against a dense solve.
+    check_error : float
+        Largest relative deviation ``|G - G_dense|_F / |G_dense|_F`` found at
+        the check points.
+    check_tolerance : float
+        Deviation accepted at the worst check point.
+    fallback : bool
+        True when the fast path failed its check and the fallback was used.
+    """
+
+    method: str = ""
+    clusters: list = field(default_factory=list)
+    check_points: int = 0
+    check_error: float = 0.0
+    check_tolerance: float = 0.0
+    fallback: bool = False
+
+
+def _as_real(name, value):
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    if arr.ndim != 2:
+        raise FlixpyError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise FlixpyError(f"{name} contains NaN or infinite values")
+    return arr
+
+
+def _check_omega(omega) -> np.ndarray:
+    w = np.asarray(omega, dtype=float)
+    if w.ndim == 0:
+        w = w.reshape(1)
+    if w.ndim != 1:
+        raise FlixpyError(f"frequencies must be a 1-D array, got shape {w.shape}")
+    bad = ~np.isfinite(w)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise FlixpyError(f"frequency {i + 1} of {w.size} is {w[i]!r}; "
+                          "frequencies must be finite numbers in rad/s")
+    return w
+
+
+class FrequencyEvaluator:
+    """Precomputed frequency-response evaluator of one state-space model.
+
+    The Schur form and block diagonalization are computed once; each call
+    then costs O(n p m) per frequency.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Real state-space matrices, shapes (n, n), (n, m), (p, n), (p, m).
+
+    Examples
+    --------
+    >>> ev = FrequencyEvaluator([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0]])
+    >>> complex(ev([2.0])[0, 0, 0])
+    (-0.25+0j)
+    """
+
+    def __init__(self, A, B, C, D):
+        D = _as_real("D", D)
+        p, m = D.shape
+        A = np.asarray(A, dtype=float)
+        n = A.shape[0] if A.ndim == 2 else int(round(np.sqrt(A.size)))
+        A = _as_real("A", A.reshape(n, n)) if n else np.zeros((0, 0))
+        try:
+            B = _as_real("B", np.asarray(B, dtype=float).reshape(n, m))
+            C = _as_real("C", np.asarray(C, dtype=float).reshape(p, n))
+        except ValueError:
+            raise FlixpyError(f"inconsistent shapes: A {np.shape(A)}, B {np.shape(B)}, "
+                              f"C {np.shape(C)}, D {D.shape}") from None
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self.n, self.m, self.p = n, B.shape[1], C.shape[0]
+        self.normA = float(np.linalg.norm(A, 1)) if n else 0.0
+        self.info = FreqInfo()
+        if n == 0:
+            self.info.method = "static"
+            self.poles = np.zeros(0, complex)
+            return
+        T, Q = scipy.linalg.schur(A, output="real")
+        self._T_schur, self._Q_schur = T, Q
+        self._B_schur = Q.T @ B
+        self._C_schur = C @ Q
+        self._blocks = self._block_diagonalize(T.copy(), self._B_schur.copy(),
+                                               self._C_schur.copy())
+        self.poles = np.concatenate([np.linalg.eigvals(Tk) for Tk, _, _ in self._blocks])
+        self.info.method = "block-diagonal"
+        self.info.clusters = [blk[0].shape[0] for blk in self._blocks]
+        self._prepare(self._blocks)
+
+    # ------------------------------------------------------------------
+    # set-up
+    @staticmethod
+    def _block_diagonalize(T, Bs, Cs):
+        """Split the real Schur form into well-conditioned clusters.
+
+        Bavely-Stewart: the leading cluster ``T[i:j, i:j]`` is decoupled
+        from the trailing part by ``Y = [[I, X], [0, I]]`` with
+        ``T11 X - X T22 = -T12``; when ``max|X| > SPLIT_BOUND`` the diagonal
+        block of the trailing part nearest in eigenvalue is moved next to
+        the cluster (``dtrexc``) and joins it.
+
+        Returns a list of ``(Tk, Bk, Ck)``, ``Tk`` real quasi-triangular.
+        """
+        n = T.shape[0]
+        blocks = []
+        i = 0
+        while i < n:
+            j = i + _bsize(T, i)
+            while j < n:
+                if j - i >= MAX_CLUSTER:
+                    j = n          # stop splitting: the rest is one block
+                    break
+                X, scale, info = lapack.dtrsyl(T[i:j, i:j], T[j:, j:],
+                                               -T[i:j, j:], isgn=-1)
+                ok = info >= 0 and scale > 0
+                if ok:
+                    X = X / scale
+                    xmax = np.max(np.abs(X)) if X.size else 0.0
+                    ok = bool(np.isfinite(xmax) and xmax <= SPLIT_BOUND)
+                if ok:
+                    # Y = [[I, X], [0, I]]:  Y^-1 T Y = diag(T11, T22)
+                    Bs[i:j] -= X @ Bs[j:]
+                    Cs[:, j:] += Cs[:, i:j] @ X
+                    T[i:j, j:] = 0.0
+                    break
+                # bring the nearest remaining diagonal block next to the cluster
+                mine = np.linalg.eigvals(T[i:j, i:j])
+                rest = _diag_eigs(T[j:, j:])
+                dist = np.min(np.abs(rest[:, None] - mine[None, :]), axis=1)
+                k = int(np.argmin(dist))
+                if k > 0 and T[j + k, j + k - 1] != 0.0:
+                    k -= 1                 # second row of a 2x2 block
+                if k > 0:
+                    t22, q, info = lapack.dtrexc(T[j:, j:], np.eye(n - j), k + 1, 1)
+                    if info != 0:
+                        j = n
+                        break
+                    t22 = np.triu(t22, -1)
+                    T[j:, j:] = t22
+                    T[i:j, j:] = T[i:j, j:] @ q
+                    Bs[j:] = q.T @ Bs[j:]
+                    Cs[:, j:] = Cs[:, j:] @ q
+                j += _bsize(T, j)
+            blocks.append((T[i:j, i:j].copy(), Bs[i:j].copy(), Cs[:, i:j].copy()))
+            i = j
+        return blocks
+
+    def _prepare(self, blocks):
+        """Residues of the 1x1 and 2x2 clusters; complex form of larger ones."""
+        p, m = self.p, self.m
+        real_l, real_W = [], []
+        d0, d1, N0, N1 = [], [], [], []
+        self._big = []
+        for Tk, Bk, Ck in blocks:
+            k = Tk.shape[0]
+            if k == 1:
+                real_l.append(Tk[0, 0])
+                real_W.append(np.outer(Ck[:, 0], Bk[0]).ravel())
+            elif k == 2 and Tk[1, 0] != 0.0:
+                (a, b), (c, d) = Tk
+                d0.append(a * d - b * c)
+                d1.append(-(a + d))
+                N1.append((Ck @ Bk).ravel())
+                N0.append((Ck @ np.array([[-d, b], [c, -a]]) @ Bk).ravel())
+            else:
+                Tc, Z = scipy.linalg.rsf2csf(Tk, np.eye(k))
+                self._big.append((np.triu(Tc), Z.conj().T @ Bk, Ck @ Z))
+        pm = p * m
+        self._real_l = np.array(real_l, dtype=float)
+        self._real_W = np.array(real_W, dtype=float).reshape(-1, pm)
+        self._d0 = np.array(d0, dtype=float)
+        self._d1 = np.array(d1, dtype=float)
+        self._N0 = np.array(N0, dtype=float).reshape(-1, pm)
+        self._N1 = np.array(N1, dtype=float).reshape(-1, pm)
+
+    # ------------------------------------------------------------------
+    # evaluation
+    def __call__(self, omega, check: bool = True) -> np.ndarray:
+        """Frequency response at ``omega`` (rad/s).
+
+        Parameters
+        ----------
+        omega : array_like
+            1-D array of frequencies in rad/s (any sign).
+        check : bool, optional
+            Compare with a dense solve at a few points and fall back to the
+            Schur triangular solve when the comparison fails (default True).
+
+        Returns
+        -------
+        ndarray, shape (len(omega), p, m), complex
+
+        Raises
+        ------
+        FlixpyError
+            If ``omega`` holds NaN or infinity, or a frequency is a pole of
+            the system (the response is infinite there).
+        """
+        w = _check_omega(omega)
+        N = w.size
+        if self.n == 0:
+            return np.broadcast_to(self.D.astype(complex), (N, self.p, self.m)).copy()
+        self._check_poles(w)
+        G = self._evaluate(w)
+        if check and N:
+            err, tol, npts = self._accuracy(w, G)
+            self.info.check_points, self.info.check_error = npts, err
+            self.info.check_tolerance = tol
+            self.info.fallback = False
+            self.info.method = "block-diagonal"
+            if not err <= tol:
+                G = self._evaluate_schur(w)
+                err2, tol2, _ = self._accuracy(w, G)
+                self.info.fallback = True
+                self.info.method = "schur"
+                self.info.check_error, self.info.check_tolerance = err2, tol2
+        if not np.all(np.isfinite(G)):
+            bad = int(np.flatnonzero(~np.isfinite(G).all(axis=(1, 2)))[0])
+            raise FlixpyError(f"the frequency response is infinite at "
+                              f"{w[bad]:.9g} rad/s (a pole of the system)")
+        return G
+
+    def _check_poles(self, w):
+        """Raise when a frequency coincides with a pole to working precision."""
+        s = 1j * w
+        lam = self.poles
+        near = lam[np.abs(lam.real) <= 8 * _EPS * max(self.normA, 1e-300)]
+        if near.size == 0:
+            return
+        scale = 8 * _EPS * np.maximum(np.abs(w)[:, None], self.normA)
+        hit = np.abs(s[:, None] - near[None, :]) <= scale
+        if hit.any():
+            i, k = np.argwhere(hit)[0]
+            raise FlixpyError(
+                f"frequency {w[i]:.9g} rad/s is at a pole of the system "
+                f"(eigenvalue {near[k].real:.3g}{near[k].imag:+.9g}j): "
+                "the response is infinite there")
+
+    def _evaluate(self, w):
+        """Block-diagonal evaluation, chunked over the frequencies."""
+        N, p, m = w.size, self.p, self.m
+        pm = p * m
+        Gr = np.empty((N, pm))
+        Gi = np.zeros((N, pm))
+        Gr[:] = self.D.ravel()
+        lam, W = self._real_l, self._real_W
+        d0, d1, N0, N1 = self._d0, self._d1, self._N0, self._N1
+        N01 = np.hstack([N0, N1])
+        width = max(lam.size + d0.size, 1)
+        chunk = max(128, min(N, 65536 // width))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for start in range(0, N, chunk):
+                wc = w[start:start + chunk]
+                wcol = wc[:, None]
+                gr = Gr[start:start + chunk]
+                gi = Gi[start:start + chunk]
+                if lam.size:
+                    # sum W / (jw - l) = sum W (-l - jw) / (l^2 + w^2)
+                    q = 1.0 / (lam * lam + wcol * wcol)
+                    gr += (q * -lam) @ W
+                    gi -= wcol * (q @ W)
+                if d0.size:
+                    # (N0 + jw N1) / ((d0 - w^2) + j d1 w)
+                    re = d0 - wcol * wcol
+                    im = d1 * wcol
+                    q = 1.0 / (re * re + im * im)
+                    re *= q                       # Re 1/den
+                    im *= q                       # -Im 1/den
+                    P = re @ N01
+                    R = im @ N01
+                    gr += P[:, :pm]
+                    gr += wcol * R[:, pm:]
+                    gi += wcol * P[:, pm:]
+                    gi -= R[:, :pm]
+        G = Gr + 1j * Gi
+        G = G.reshape(N, p, m)
+        for Tk, Bk, Ck in self._big:
+            self._add_triangular(G, Tk, Bk, Ck, w)
+        return G
+
+    def _evaluate_schur(self, w):
+        """Fallback: complex Schur form, one triangular solve per frequency."""
+        T, Z = scipy.linalg.rsf2csf(self._T_schur, np.eye(self.n))
+        G = np.empty((w.size, self.p, self.m), dtype=complex)
+        G[:] = self.D
+        self._add_triangular(G, np.triu(T), Z.conj().T @ self._B_schur,
+                             self._C_schur @ Z, w)
+        return G
+
+    @staticmethod
+    def _add_triangular(G, Tk, Bk, Ck, w):
+        """G += Ck (jwI - Tk)^-1 Bk for upper triangular complex Tk."""
+        k, m = Bk.shape
+        p = Ck.shape[0]
+        s_all = 1j * w
+        if k <= VECTOR_CLUSTER:
+            chunk = max(128, 65536 // (k * m))
+            for start in range(0, w.size, chunk):
+                s = s_all[start:start + chunk]
+                X = _triangular_resolvent(Tk, Bk, s)          # (k, Nc, m)
+                G[start:start + chunk] += np.einsum("pk,knm->npm", Ck, X)
+            return
+        M = np.empty((k, k), dtype=complex, order="F")
+        negT = -Tk
+        diag = np.arange(k)
+        for idx, sv in enumerate(s_all):
+            M[:] = negT
+            M[diag, diag] += sv
+            X, info = lapack.ztrtrs(M, Bk)
+            if info != 0:
+                X = np.full((k, m), np.inf, dtype=complex)
+            G[idx] += Ck @ X
+
+    def _accuracy(self, w, G, npoints: int = 8):
+        """Compare G with a dense solve at a few well-chosen points."""
+        N = w.size
+        pick = set(np.linspace(0, N - 1, min(N, 4)).round().astype(int).tolist())
+        mag = np.linalg.norm(G.reshape(N, -1), axis=1)
+        finite = np.isfinite(mag)
+        if finite.any():
+            order = np.argsort(np.where(finite, mag, -1.0))[::-1]
+            pick.update(order[:2].tolist())
+        light = self.poles[(np.abs(self.poles.imag) > 0)
+                           & (np.abs(self.poles.real) < 0.05 * np.abs(self.poles))]
+        if light.size:
+            light = light[np.argsort(np.abs(light.real) / np.abs(light))][:npoints]
+            for lam in light[:2]:
+                pick.add(int(np.argmin(np.abs(w - lam.imag))))
+        worst_ratio, err, tol_worst = -1.0, 0.0, 1e-10
+        I = np.eye(self.n)
+        normB = np.linalg.norm(self.B) or 1.0
+        normC = np.linalg.norm(self.C)
+        for i in sorted(pick):
+            M = 1j * w[i] * I - self.A
+            try:
+                X = np.linalg.solve(M, self.B)
+            except np.linalg.LinAlgError:
+                continue
+            Gd = self.C @ X + self.D
+            ref = np.linalg.norm(Gd)
+            if not np.isfinite(ref) or ref == 0.0:
+                continue
+            e = np.linalg.norm(G[i] - Gd) / ref
+            # forward-error level of any backward stable solve:
+            # eps * cond(jwI - A) * |C| |X| / |G|, cond estimated by |M| |X| / |B|
+            nX = np.linalg.norm(X)
+            bound = _EPS * np.linalg.norm(M) * nX / normB * max(normC * nX / ref, 1.0)
+            tol = 1e-10 + 100.0 * bound
+            if e / tol > worst_ratio:
+                worst_ratio, err, tol_worst = e / tol, e, tol
+        return err, tol_worst, len(pick)
+
+
+def _bsize(T, i):
+    """Size (1 or 2) of the diagonal block of a real Schur form at row i."""
+    return 2 if i + 1 < T.shape[0] and T[i + 1, i] != 0.0 else 1
+
+
+def _diag_eigs(T):
+    """Eigenvalue of the diagonal block at each row of a real Schur form."""
+    n = T.shape[0]
+    d = np.diag(T).astype(complex)
+    if n < 2:
+        return d
+    sub = np.diag(T, -1)
+    for i in np.flatnonzero(sub != 0.0):
+        a, b, c, e = T[i, i], T[i, i + 1], T[i + 1, i], T[i + 1, i + 1]
+        mid = 0.5 * (a + e)
+        rad = np.sqrt(complex(0.25 * (a - e) ** 2 + b * c))
+        d[i], d[i + 1] = mid + rad, mid - rad
+    return d
+
+
+def _triangular_resolvent(Tk, Bk, s):
+    """Solve (s I - Tk) X = Bk for upper triangular Tk, for every s.
+
+    Returns X with shape (k, len(s), m).
+    """
+    k, m = Bk.shape
+    X = np.empty((k, s.size, m), dtype=complex)
+    for i in range(k - 1, -1, -1):
+        rhs = np.broadcast_to(Bk[i], (s.size, m)).copy()
+        if i + 1 < k:
+            rhs += np.tensordot(Tk[i, i + 1:], X[i + 1:], axes=(0, 0))
+        X[i] = rhs / (s - Tk[i, i])[:, None]
+    return X
+
+
+def freq_response(A, B, C, D, omega=None, *, return_info: bool = False,
+                  check: bool = True):
+    """Frequency response ``G(jw) = C (jwI - A)^-1 B + D`` of a state-space model.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Real state-space matrices, shapes (n, n), (n, m), (p, n), (p, m).
+    omega : array_like, optional
+        Frequencies in rad/s; default :func:`default_grid`.
+    return_info : bool, optional
+        Also return a :class:`FreqInfo` (method, clusters, accuracy check).
+    check : bool, optional
+        Verify against a dense solve at a few points (default True).
+
+    Returns
+    -------
+    G : ndarray, shape (len(omega), p, m), complex
+        ``G[k]`` is the response matrix at ``omega[k]``.
+    info : FreqInfo
+        Only when ``return_info`` is True.
+
+    Raises
+    ------
+    FlixpyError
+        For NaN/infinite frequencies, inconsistent shapes, or a frequency
+        at a pole of the system.
+    """
+    ev = FrequencyEvaluator(A, B, C, D)
+    G = ev(default_grid() if omega is None else omega, check=check)
+    return (G, ev.info) if return_info else G
+
+
+def system_freq_response(system, omega=None, *, return_info: bool = False):
+    """Frequency response of a :class:`flixpy.System`.
+
+    Parameters
+    ----------
+    system : flixpy.System
+        The state-space system.
+    omega : array_like, optional
+        Frequencies in rad/s; default :func:`default_grid`.
+    return_info : bool, optional
+        Also return the :class:`FreqInfo`.
+
+    Returns
+    -------
+    ndarray, shape (len(omega), p, m), complex
+        (and a :class:`FreqInfo` when ``return_info`` is True).
+
+    Raises
+    ------
+    FlixpyError
+        As :func:`freq_response`; the message names the system.
+    """
+    try:
+        return freq_response(system.A, system.B, system.C, system.D, omega,
+                             return_info=return_info)
+    except FlixpyError as exc:
+        raise exc.located(title=system.title)

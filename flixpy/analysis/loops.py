@@ -1,0 +1,178 @@
+"""Loop-at-a-time analysis of a multi-loop open-loop system.
+
+Flixan's "Open-Loop System" has the control loops broken at the TVC input:
+input ``j`` is the TVC demand of loop ``j``, output ``j`` is the flight
+control output of loop ``j``, and the closed loop is formed with POSITIVE
+unity feedback ``u = +I y`` (the flight control system carries the minus
+signs).  To analyse one loop, the other loops are closed
+(``u_j = closure_sign * y_j``) and the SISO transfer from input ``loop`` to
+output ``loop`` is kept.
+
+Stability margins use the usual NEGATIVE-feedback convention: the loop
+transfer handed to :func:`flixpy.analysis.margins.margins` is
+``L = -closure_sign * G_loop``, so that the closed-loop characteristic
+equation ``1 - closure_sign * G_loop = 0`` reads ``1 + L = 0``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import FlixpyError
+from ..model import System
+
+__all__ = ["loop_index", "close_other_loops", "loop_transfer", "AXIS_LOOPS"]
+
+#: Axis names of a 3-loop launch-vehicle system, 1-based loop numbers.
+AXIS_LOOPS = {"roll": 1, "pitch": 2, "yaw": 3}
+
+
+def loop_index(system: System, name_or_index) -> int:
+    """0-based index of a control loop of a square open-loop system.
+
+    Parameters
+    ----------
+    system : System
+        The open-loop system (as many inputs as outputs).
+    name_or_index : int or str
+        A 1-based loop number (``1`` is the first input/output pair), an
+        axis name ``"roll"``, ``"pitch"``, ``"yaw"`` (loops 1, 2, 3 of a
+        3-loop system; case-insensitive), or an input label (exact,
+        case-insensitive, surrounding blanks ignored).  A string of digits
+        is read as a 1-based number.
+
+    Returns
+    -------
+    int
+        The Python (0-based) index of the loop's input and output.
+
+    Raises
+    ------
+    FlixpyError
+        If the system is not square, the number is out of range or the name
+        matches no loop.
+    """
+    nloops = _square(system)
+    if isinstance(name_or_index, (bool, np.bool_)):
+        raise FlixpyError(f"loop must be a 1-based number or a name, got {name_or_index!r}")
+    if isinstance(name_or_index, (int, np.integer)):
+        k = int(name_or_index)
+        if not 1 <= k <= nloops:
+            raise FlixpyError(f"loop {k} does not exist: system '{system.title}' "
+                              f"has loops 1..{nloops} (loop numbers are 1-based)")
+        return k - 1
+    if not isinstance(name_or_index, str):
+        raise FlixpyError(f"loop must be a 1-based number or a name, got {name_or_index!r}")
+    key = name_or_index.strip().lower()
+    if key.isdigit():
+        return loop_index(system, int(key))
+    labels = [s.strip().lower() for s in system.inputs]
+    if key in labels:
+        return labels.index(key)
+    if nloops == 3 and key in AXIS_LOOPS:
+        return AXIS_LOOPS[key] - 1
+    choices = ", ".join(f"{i + 1} '{s}'" for i, s in enumerate(system.inputs))
+    extra = " or roll/pitch/yaw" if nloops == 3 else ""
+    raise FlixpyError(f"no loop named '{name_or_index}' in system '{system.title}': "
+                      f"use a number 1..{nloops}{extra} or an input label ({choices})")
+
+
+def _square(system: System) -> int:
+    if system.n_inputs != system.n_outputs or system.n_inputs == 0:
+        raise FlixpyError(f"system '{system.title}' has {system.n_inputs} inputs and "
+                          f"{system.n_outputs} outputs: loop-at-a-time analysis needs "
+                          "an open-loop system with one input and one output per loop")
+    return system.n_inputs
+
+
+def close_other_loops(system: System, loop, closure_sign: float = +1) -> System:
+    """SISO system of one loop with all other loops closed.
+
+    The other loops are closed by ``u_j = closure_sign * y_j`` (Flixan's
+    open-loop systems close with ``+I``: ``closure_sign=+1``).  With
+    ``o`` the other loops and ``M = (I - closure_sign D_oo)^-1``::
+
+        A' = A + s B_o M C_o            B' = B_i + s B_o M D_oi
+        C' = C_i + s D_io M C_o         D' = D_ii + s D_io M D_oi
+
+    (``s = closure_sign``).  The result is exact in state space (same
+    states, no cancellation or reduction).
+
+    Parameters
+    ----------
+    system : System
+        Square open-loop system (input ``j`` and output ``j`` form loop ``j``).
+    loop : int or str
+        Loop to keep open, as accepted by :func:`loop_index` (1-based).
+    closure_sign : {+1, -1}, optional
+        Sign of the unity feedback that closes the other loops.
+
+    Returns
+    -------
+    System
+        SISO system from input ``loop`` to output ``loop``; its title names
+        the loop, its states are the open-loop system's states.
+
+    Raises
+    ------
+    FlixpyError
+        If the loop does not exist, ``closure_sign`` is not +-1, or
+        ``I - closure_sign * D_oo`` is singular (an algebraic loop with no
+        solution).
+    """
+    if closure_sign not in (1, -1):
+        raise FlixpyError(f"closure_sign must be +1 or -1, got {closure_sign!r}")
+    s = float(closure_sign)
+    i = loop_index(system, loop)
+    nl = system.n_inputs
+    o = [k for k in range(nl) if k != i]
+    A, B, C, D = system.A, system.B, system.C, system.D
+    Bi, Ci, Dii = B[:, [i]], C[[i], :], D[np.ix_([i], [i])]
+    if o:
+        Bo, Co = B[:, o], C[o, :]
+        Doo, Doi, Dio = D[np.ix_(o, o)], D[np.ix_(o, [i])], D[np.ix_([i], o)]
+        E = np.eye(len(o)) - s * Doo
+        cond = np.linalg.cond(E)
+        if not np.isfinite(cond) or cond > 1e12:
+            raise FlixpyError(
+                f"system '{system.title}': closing the other loops of loop {i + 1} "
+                f"needs (I - {'+' if s > 0 else '-'}D) of the other loops to be "
+                f"invertible, but it is singular (condition number {cond:.3g}): "
+                "algebraic loop without solution")
+        M = np.linalg.solve(E, np.hstack([Co, Doi])) * s     # s M [C_o, D_oi]
+        MC, MD = M[:, :system.n_states], M[:, system.n_states:]
+        A2 = A + Bo @ MC
+        B2 = Bi + Bo @ MD
+        C2 = Ci + Dio @ MC
+        D2 = Dii + Dio @ MD
+    else:
+        A2, B2, C2, D2 = A.copy(), Bi.copy(), Ci.copy(), Dii.copy()
+    closed = [f"{k + 1}" for k in o]
+    title = (f"{system.title}: loop {i + 1} ({system.inputs[i]}) open"
+             + (f", loops {', '.join(closed)} closed with u = {'+' if s > 0 else '-'}y"
+                if closed else ""))
+    return System(title=title, A=A2, B=B2, C=C2, D=D2,
+                  inputs=[system.inputs[i]], states=list(system.states),
+                  outputs=[system.outputs[i]], source=system.source,
+                  comments=list(system.comments))
+
+
+def loop_transfer(system: System, loop, closure_sign: float = +1) -> System:
+    """Negative-feedback loop transfer ``L = -closure_sign * G_loop``.
+
+    Parameters
+    ----------
+    system, loop, closure_sign
+        As for :func:`close_other_loops`.
+
+    Returns
+    -------
+    System
+        SISO ``L`` with ``1 + L = 0`` the closed-loop characteristic equation
+        of the loop, ready for :func:`flixpy.analysis.margins.margins`.
+    """
+    G = close_other_loops(system, loop, closure_sign)
+    s = float(closure_sign)
+    return System(title=f"L = {'-' if s > 0 else '+'}G of {G.title}", A=G.A, B=G.B,
+                  C=-s * G.C, D=-s * G.D, inputs=G.inputs, states=G.states,
+                  outputs=G.outputs, source=G.source, comments=G.comments)

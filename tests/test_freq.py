@@ -1,0 +1,189 @@
+"""Accuracy of flixpy.analysis.freq against independent computations."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from flixpy import FlixpyError, System
+from flixpy.analysis import freq as freqmod
+from flixpy.analysis.freq import (FrequencyEvaluator, default_grid, freq_response,
+                                  system_freq_response)
+
+
+def dense(A, B, C, D, w):
+    """Direct dense solve of (jwI - A) X = B at every point (the reference)."""
+    I = np.eye(A.shape[0])
+    return np.array([C @ np.linalg.solve(1j * x * I - A, B) + D for x in w])
+
+
+def relerr(G, Gd):
+    """max over points of |G - Gd|_F / |Gd|_F."""
+    N = len(Gd)
+    return float(np.max(np.linalg.norm((G - Gd).reshape(N, -1), axis=1)
+                        / np.linalg.norm(Gd.reshape(N, -1), axis=1)))
+
+
+def sample(N=44000, k=400):
+    w = default_grid()
+    return w[np.linspace(0, N - 1, k).round().astype(int)]
+
+
+def actuator():
+    """3rd-order actuator s^3 + 60 s^2 + 600 s + 8000, scaled companion form."""
+    return np.array([[0.0, 10.0, 0.0], [0.0, 0.0, 20.0], [-40.0, -30.0, -60.0]])
+
+
+def test_default_grid_is_seed_grid():
+    w = default_grid()
+    assert w.size == 44000 and w[0] == pytest.approx(1e-3) and w[-1] == pytest.approx(1e3)
+    np.testing.assert_allclose(np.diff(np.log10(w)), 6 / 43999, rtol=1e-9)
+
+
+def test_defective_jordan_blocks():
+    # rigid-body double integrator theta' = q, q' = u  +  a 3x3 Jordan block
+    # at -2 + a 2x2 Jordan block at -0.5, coupled upper-triangularly
+    rng = np.random.default_rng(1)
+    A = scipy.linalg.block_diag([[0, 1], [0, 0]], [[-2, 1, 0], [0, -2, 1], [0, 0, -2]],
+                                [[-0.5, 1], [0, -0.5]], actuator())
+    A[np.triu_indices(10, 1)] += 0.3 * np.triu(rng.standard_normal((10, 10)), 1)[np.triu_indices(10, 1)]
+    # exact similarity: permutation and powers-of-two scaling
+    P = np.eye(10)[rng.permutation(10)] * 2.0 ** rng.integers(-3, 4, 10)
+    A = P @ A @ np.linalg.inv(P)
+    B, C, D = rng.standard_normal((10, 3)), rng.standard_normal((3, 10)), np.zeros((3, 3))
+    w = sample()
+    G, info = freq_response(A, B, C, D, w, return_info=True)
+    assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
+    assert max(info.clusters) > 1          # Jordan blocks kept together
+    # closed form of the pure double integrator 1/s^2
+    G2 = freq_response([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0]], w)
+    np.testing.assert_allclose(G2[:, 0, 0], -1.0 / w**2, rtol=1e-14)
+
+
+def test_repeated_identical_actuators():
+    # six identical actuators in parallel (repeated eigenvalues) driving a rigid body
+    n_act = 6
+    Aa = scipy.linalg.block_diag(*[actuator()] * n_act)
+    A = scipy.linalg.block_diag([[0, 1], [0, 0]], Aa)
+    for k in range(n_act):                  # actuator deflections drive q'
+        A[1, 2 + 3 * k] = 0.25
+    B = np.zeros((A.shape[0], 3))
+    for k in range(n_act):
+        B[2 + 3 * k + 2, k % 3] = 40.0
+    C = np.zeros((3, A.shape[0]))
+    C[0, 0], C[1, 1], C[2, 2] = 1.0, 1.0, 1.0
+    D = np.zeros((3, 3))
+    w = sample()
+    G, info = freq_response(A, B, C, D, w, return_info=True)
+    assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
+    assert not info.fallback
+    # closed form of one actuator: 8000 / (s^3 + 60 s^2 + 600 s + 8000)
+    s = 1j * w
+    Ga = freq_response(actuator(), [[0], [0], [40.0]], [[1.0, 0, 0]], [[0]], w)[:, 0, 0]
+    np.testing.assert_allclose(Ga, 8000 / (s**3 + 60 * s**2 + 600 * s + 8000), rtol=1e-11)
+
+
+def flex_model(n_modes, seed, zeta=(1e-4, 5e-3), wmax=30.0):
+    rng = np.random.default_rng(seed)
+    blocks = [np.array([[0.0, 1.0], [0.0, 0.0]])]
+    modes = []
+    for _ in range(n_modes):
+        wn = np.exp(rng.uniform(np.log(0.5), np.log(wmax)))
+        z = np.exp(rng.uniform(np.log(zeta[0]), np.log(zeta[1])))
+        modes.append((wn, z))
+        blocks.append(np.array([[0.0, wn], [-wn, -2 * z * wn]]))
+    A = scipy.linalg.block_diag(*blocks)
+    n = A.shape[0]
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return Q @ A @ Q.T, rng.standard_normal((n, 3)), rng.standard_normal((3, n)), modes
+
+
+def test_lightly_damped_modes_hidden_by_similarity():
+    A, B, C, modes = flex_model(30, seed=2)
+    D = np.zeros((3, 3))
+    # grid samples plus the resonance frequencies themselves
+    w = np.sort(np.concatenate([sample(k=300), [wn * np.sqrt(1 - z * z) for wn, z in modes]]))
+    G = freq_response(A, B, C, D, w)
+    assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_stable_and_unstable(seed):
+    rng = np.random.default_rng(10 + seed)
+    n, m, p = 25, 2, 3
+    A = rng.standard_normal((n, n)) / np.sqrt(n) + (0.3 if seed % 2 else -1.2) * np.eye(n)
+    B, C, D = rng.standard_normal((n, m)), rng.standard_normal((p, n)), rng.standard_normal((p, m))
+    w = sample(k=300)
+    G = freq_response(A, B, C, D, w)
+    assert G.shape == (w.size, p, m)
+    assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
+    if seed % 2:
+        assert np.linalg.eigvals(A).real.max() > 0
+
+
+def test_against_python_control():
+    control = pytest.importorskip("control")
+    A, B, C, _ = flex_model(20, seed=3, zeta=(2e-3, 5e-3))
+    D = np.zeros((3, 3))
+    w = sample(k=500)
+    ref = control.frequency_response(control.ss(A, B, C, D), w)
+    Gc = ref.complex if hasattr(ref, "complex") else ref.fresp
+    Gc = np.moveaxis(np.asarray(Gc), -1, 0)
+    assert relerr(freq_response(A, B, C, D, w), Gc) <= 1e-9
+
+
+def test_system_wrapper_and_chunks():
+    A, B, C, _ = flex_model(10, seed=4)
+    sysm = System("flex", A, B, C, np.ones((3, 3)))
+    w = np.logspace(-3, 3, 100_000)              # many chunks
+    G = system_freq_response(sysm, w)
+    parts = np.concatenate([system_freq_response(sysm, w[:30_000]),
+                            system_freq_response(sysm, w[30_000:])])
+    np.testing.assert_allclose(G, parts, rtol=1e-13, atol=0)
+    idx = np.arange(0, w.size, 997)
+    assert relerr(G[idx], dense(A, B, C, sysm.D, w[idx])) <= 1e-9
+
+
+def test_static_and_scalar_omega():
+    G = freq_response(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), [[1.0, 2.0]], [1.0, 2.0])
+    assert G.shape == (2, 1, 2) and np.all(G == [[1.0, 2.0]])
+    g = freq_response([[-1.0]], [[1.0]], [[1.0]], [[0.0]], 1.0)
+    assert g.shape == (1, 1, 1) and g[0, 0, 0] == pytest.approx(1 / (1j + 1), rel=1e-15)
+
+
+def test_errors_nan_and_pole():
+    A = [[0, 1], [0, 0]]
+    B, C, D = [[0], [1]], [[1, 0]], [[0]]
+    with pytest.raises(FlixpyError, match="frequency 2 of 3"):
+        freq_response(A, B, C, D, [1.0, np.nan, 2.0])
+    with pytest.raises(FlixpyError, match="pole"):
+        freq_response(A, B, C, D, [0.0, 1.0])            # integrator at s = 0
+    with pytest.raises(FlixpyError, match="pole"):
+        freq_response([[0, 2.0], [-2.0, 0]], [[0], [1]], [[1, 0]], [[0]], [1.0, 2.0])
+    with pytest.raises(FlixpyError, match="'mysys'"):
+        system_freq_response(System("mysys", A, B, C, D), [0.0])
+
+
+def test_accuracy_check_triggers_fallback(monkeypatch):
+    A, B, C, _ = flex_model(8, seed=5)
+    D = np.zeros((3, 3))
+    w = sample(k=200)
+    good = FrequencyEvaluator._evaluate
+
+    def broken(self, omega):
+        return good(self, omega) * (1 + 1e-6)       # a wrong fast path
+
+    monkeypatch.setattr(FrequencyEvaluator, "_evaluate", broken)
+    G, info = freq_response(A, B, C, D, w, return_info=True)
+    assert info.fallback and info.method == "schur"
+    assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
+
+
+def test_large_cluster_path(monkeypatch):
+    # force one big cluster: the per-point LAPACK triangular solve path
+    monkeypatch.setattr(freqmod, "SPLIT_BOUND", 0.0)
+    A, B, C, _ = flex_model(20, seed=6)
+    D = np.zeros((3, 3))
+    w = sample(k=200)
+    G, info = freq_response(A, B, C, D, w, return_info=True)
+    assert max(info.clusters) > freqmod.VECTOR_CLUSTER
+    assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
