@@ -1,0 +1,535 @@
+"""One self-contained HTML stability and performance report for a trajectory.
+
+:func:`write_report` looks for systems files (``*.h5``) below a folder and,
+in each, for the analysis models of a flight condition:
+
+- ``Open-Loop System at <condition>`` (loops broken at the TVC input,
+  closed with ``u = +y``) for the margins, Nichols and Bode charts;
+- ``Closed-Loop Simulation System at <condition>`` for the closed-loop
+  modes and the time responses.
+
+Per condition it shows the margins of every loop (roll, pitch, yaw, one
+loop opened at a time with the others closed), the least-damped
+closed-loop modes, Nichols and Bode charts, the response to 1 deg attitude
+commands and to a 30 ft/s, 5 s square wind-gust pulse (the seed's Sections 7
+and 8), and then one table across the trajectory.  Charts are embedded as
+base64 PNG: the page needs no network and no other file.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import FlixpyError
+from ..model import System
+from ..systems_file import load
+from . import plots
+from .sim import is_angle_label, modes, pulse, simulate, stability, step, time_grid
+
+__all__ = ["write_report", "find_conditions", "Condition", "loop_response", "loop_name",
+           "analyze_condition", "ReportOptions"]
+
+OPEN_RE = re.compile(r"^open-loop system at\s+(.+)$", re.IGNORECASE)
+CLOSED_RE = re.compile(r"^closed-loop simulation system at\s+(.+)$", re.IGNORECASE)
+DEG = 180.0 / math.pi
+
+
+def _quiet(msg: str) -> None:
+    pass
+
+
+@dataclass
+class Condition:
+    """The analysis models of one flight condition."""
+
+    name: str                       # e.g. "T=82 sec"
+    path: Path                      # the systems file
+    open_loop: System | None = None
+    closed_loop: System | None = None
+
+    @property
+    def sort_key(self):
+        m = re.search(r"T\s*=?\s*(-?\d+(?:\.\d*)?)", self.name, re.IGNORECASE)
+        if m:
+            return (float(m.group(1)), self.name)
+        if re.search(r"lift[- ]?off", self.name, re.IGNORECASE):
+            return (0.0, self.name)
+        return (math.inf, self.name)
+
+
+def find_conditions(folder) -> list[Condition]:
+    """Flight conditions found in the ``*.h5`` systems files below ``folder``.
+
+    Open-loop and closed-loop systems of one file are paired by the text
+    after "at" in their titles; when a file has exactly one of each they are
+    paired whatever that text is (e.g. "T=0 sec" and "Lift-Off").
+    Conditions are sorted by flight time when the name carries one.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FlixpyError(f"{folder}: not a folder")
+    files = sorted(p for p in folder.rglob("*") if p.suffix.lower() in (".h5", ".hdf5")
+                   and p.is_file())
+    out: list[Condition] = []
+    for path in files:
+        sf = load(path)
+        opens = {m.group(1).strip(): s for s in sf.systems.values()
+                 if (m := OPEN_RE.match(s.title.strip()))}
+        closes = {m.group(1).strip(): s for s in sf.systems.values()
+                  if (m := CLOSED_RE.match(s.title.strip()))}
+        if len(opens) == 1 and len(closes) == 1 and set(opens) != set(closes):
+            (n, o), (_, c) = next(iter(opens.items())), next(iter(closes.items()))
+            out.append(Condition(n, path, o, c))
+            continue
+        for name in list(opens) + [n for n in closes if n not in opens]:
+            out.append(Condition(name, path, opens.get(name), closes.get(name)))
+    out.sort(key=lambda c: c.sort_key)
+    return out
+
+
+def loop_name(system: System, i: int) -> str:
+    """``roll``/``pitch``/``yaw`` for the loops of a 3-loop system, else
+    ``loop k``."""
+    if system.n_inputs == 3:
+        return ("roll", "pitch", "yaw")[i]
+    return f"loop {i + 1}"
+
+
+def loop_response(system: System, loop=None, closure_sign: int = +1, omega=None,
+                  raw: bool = False):
+    """Loop transfer of one opened loop and its frequency response.
+
+    Parameters
+    ----------
+    system : System
+        Square open-loop system, or a SISO system.
+    loop : int or str, optional
+        Loop to open (see :func:`flixpy.analysis.loops.loop_index`); None
+        for a SISO system, which is then taken as it is.
+    closure_sign : {+1, -1}
+        Sign of the unity feedback closing the loops (Flixan: +1).
+    omega : array_like, optional
+        Frequencies (rad/s); default the seed's ``logspace(-3, 3, 44000)``.
+    raw : bool
+        Return the transfer ``G`` across the break instead of the
+        negative-feedback loop transfer ``L = -closure_sign G``.
+
+    Returns
+    -------
+    (System, ndarray)
+        The SISO system and its complex response at ``omega``.
+    """
+    from .freq import default_grid, system_freq_response
+    from .loops import close_other_loops, loop_transfer
+
+    w = default_grid() if omega is None else np.asarray(omega, dtype=float)
+    if loop is None:
+        if system.n_inputs != 1 or system.n_outputs != 1:
+            raise FlixpyError(f"system '{system.title}' has {system.n_inputs} inputs and "
+                              f"{system.n_outputs} outputs: choose the loop to open with "
+                              "--loop (a 1-based number, roll/pitch/yaw or an input label)")
+        L = system
+    elif raw:
+        L = close_other_loops(system, loop, closure_sign)
+    else:
+        L = loop_transfer(system, loop, closure_sign)
+    return L, system_freq_response(L, w)[:, 0, 0]
+
+
+@dataclass
+class ReportOptions:
+    """What the report computes."""
+
+    omega: np.ndarray | None = None          # default: logspace(-3, 3, 44000)
+    closure_sign: int = +1
+    t_end: float = 30.0
+    dt: float = 0.01
+    command_deg: float = 1.0
+    command_start: float = 1.0
+    gust_ftps: float = 30.0
+    gust_start: float = 1.0
+    gust_duration: float = 5.0
+    n_modes: int = 8
+
+
+@dataclass
+class ConditionResult:
+    cond: Condition
+    margins: list = field(default_factory=list)        # (loop name, Margins)
+    curves: list = field(default_factory=list)         # (label, omega, response)
+    modes: list = field(default_factory=list)
+    stability: object = None
+    step: dict | None = None
+    gust: dict | None = None
+    images: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _output_panels(system: System):
+    """Attitudes, alpha/beta and first-engine deflections (when labelled so)."""
+    def find(pattern):
+        return [i for i, s in enumerate(system.outputs) if re.search(pattern, s, re.IGNORECASE)
+                and not re.search(r"vane|sensed", s, re.IGNORECASE)]
+    groups = [find(r"attitude"), find(r"angle of attack|sideslip|\balfa\b|\bbeta\b"),
+              find(r"engine\s*#\s*1\b.*deflection")]
+    groups = [g[:6] for g in groups if g]
+    if not groups:
+        groups = [list(range(min(6, system.n_outputs)))]
+    return groups
+
+
+def _response(system: System, u, t, groups, scale_angles=True):
+    y = simulate(system, t, u)
+    series, panels = {}, []
+    for g in groups:
+        names = []
+        for i in g:
+            lab = system.outputs[i]
+            v = y[:, i] * (DEG if scale_angles and is_angle_label(lab) else 1.0)
+            name = f"{i + 1}: {lab}" + (" [deg]" if scale_angles and is_angle_label(lab) else "")
+            series[name] = v
+            names.append(name)
+        panels.append(names)
+    return y, series, panels
+
+
+def _cut_divergent(t, series, limit=1e4):
+    """Drop the samples after a series leaves +-limit (diverging closed loop)."""
+    end = t.size
+    for v in series.values():
+        bad = np.flatnonzero(~np.isfinite(v) | (np.abs(v) > limit))
+        if bad.size:
+            end = min(end, int(bad[0]))
+    end = max(end, 2)
+    return t[:end], {k: v[:end] for k, v in series.items()}, (t[end - 1] if end < t.size else None)
+
+
+def _summ(series):
+    rows = []
+    for k, v in series.items():
+        fin = v[np.isfinite(v)]
+        if fin.size == 0:
+            rows.append((k, math.nan, math.nan, math.nan))
+            continue
+        i = int(np.argmax(np.abs(fin)))
+        rows.append((k, float(fin[i]), float(np.max(np.abs(fin))), float(fin[-1])))
+    return rows
+
+
+def analyze_condition(cond: Condition, opt: ReportOptions,
+                      log: Callable[[str], None] = _quiet) -> ConditionResult:
+    """Margins, modes, charts and time responses of one flight condition."""
+    from .freq import default_grid
+    from .margins import loop_margins
+
+    res = ConditionResult(cond)
+    w = default_grid() if opt.omega is None else np.asarray(opt.omega, dtype=float)
+    ol = cond.open_loop
+    if ol is not None:
+        n = ol.n_inputs if ol.n_inputs == ol.n_outputs else 0
+        if n == 0:
+            res.notes.append(f"'{ol.title}' is not square: no loop-at-a-time analysis")
+        for i in range(n):
+            name = loop_name(ol, i)
+            log(f"  {cond.name}: {name} loop margins ({w.size} frequencies)")
+            m = loop_margins(ol, i + 1, opt.closure_sign, w)
+            _, h = loop_response(ol, i + 1, opt.closure_sign, w)
+            res.margins.append((name, m))
+            res.curves.append((name, w, h))
+        if res.curves:
+            ms = {name: m for name, m in res.margins}
+            res.images["nichols"] = _png(plots.nichols_plot(
+                res.curves, title=f"Nichols chart, {cond.name} (one loop open at a time)",
+                margins=ms))
+            res.images["bode"] = _png(plots.bode_plot(
+                res.curves, title=f"Bode diagram, {cond.name}", margins=ms))
+    else:
+        res.notes.append("no open-loop system: margins not computed")
+    cl = cond.closed_loop
+    if cl is not None:
+        res.stability = stability(cl)
+        res.modes = modes(cl)[:opt.n_modes]
+        t = time_grid(opt.t_end, opt.dt)
+        groups = _output_panels(cl)
+        cmd = [j for j, s in enumerate(cl.inputs)
+               if re.search(r"command", s, re.IGNORECASE)]
+        if not cmd:
+            cmd = [j for j in range(min(3, cl.n_inputs))]
+        gust = [j for j, s in enumerate(cl.inputs) if re.search(r"gust", s, re.IGNORECASE)]
+        if not gust and cl.n_inputs >= 4:
+            gust = [3]
+        if cmd:
+            log(f"  {cond.name}: {opt.command_deg:g} deg command steps")
+            u = np.zeros((t.size, cl.n_inputs))
+            for j in cmd:     # attitude commands are in radians (seed: "(rad)")
+                u[:, j] = step(t, opt.command_start, opt.command_deg / DEG)
+            _, series, panels = _response(cl, u, t, groups)
+            tt, ss, cut = _cut_divergent(t, series)
+            res.step = {"inputs": [cl.inputs[j] for j in cmd], "summary": _summ(ss),
+                        "diverges_at": cut}
+            res.images["step"] = _png(plots.time_plot(
+                tt, ss, title=f"{opt.command_deg:g} deg attitude commands at "
+                f"t={opt.command_start:g} s, {cond.name}", panels=panels))
+        if gust:
+            j = gust[0]
+            log(f"  {cond.name}: {opt.gust_ftps:g} ft/s gust pulse of {opt.gust_duration:g} s")
+            u = np.zeros((t.size, cl.n_inputs))
+            u[:, j] = pulse(t, opt.gust_start, opt.gust_duration, opt.gust_ftps)
+            _, series, panels = _response(cl, u, t, groups)
+            tt, ss, cut = _cut_divergent(t, series)
+            res.gust = {"inputs": [cl.inputs[j]], "summary": _summ(ss), "diverges_at": cut}
+            res.images["gust"] = _png(plots.time_plot(
+                tt, ss, title=f"{opt.gust_ftps:g} ft/s wind-gust pulse of "
+                f"{opt.gust_duration:g} s at t={opt.gust_start:g} s, {cond.name}",
+                panels=panels))
+    else:
+        res.notes.append("no closed-loop simulation system: modes and responses not computed")
+    return res
+
+
+# ---------------------------------------------------------------------------
+# HTML
+
+_CSS = """
+body{font-family:sans-serif;margin:1.5em;max-width:1100px;color:#222}
+h1{font-size:1.5em} h2{font-size:1.25em;border-bottom:1px solid #999;margin-top:2em}
+h3{font-size:1.05em}
+table{border-collapse:collapse;margin:0.5em 0 1em 0;font-size:0.9em}
+th,td{border:1px solid #bbb;padding:2px 8px;text-align:right}
+th{background:#eee} td.l,th.l{text-align:left}
+.bad{color:#b00;font-weight:bold} .ok{color:#070}
+img{max-width:100%;border:1px solid #ddd;margin:0.3em 0}
+pre{font-size:0.75em;background:#f7f7f7;padding:0.5em;overflow-x:auto}
+.note{color:#a50}
+"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x))
+
+
+def _num(v, spec=".3f", unit=""):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "&ndash;"
+    return f"{format(v, spec)}{unit}"
+
+
+def _at(v, w, spec=".2f"):
+    if v is None:
+        return "&ndash;"
+    return f"{format(v, spec)} @ {w:.4g}"
+
+
+def _img(b64, alt):
+    return f'<img alt="{_e(alt)}" src="data:image/png;base64,{b64}">'
+
+
+def _margins_table(res: ConditionResult) -> str:
+    rows = ["<table class='margins'><tr><th class='l'>loop</th><th class='l'>input</th>"
+            "<th>GM increase (dB @ rad/s)</th><th>GM reduction (dB @ rad/s)</th>"
+            "<th>PM (deg @ rad/s)</th><th>disk margin (&plusmn;dB, &plusmn;deg)</th>"
+            "<th>gain / phase crossovers</th><th>loop closed</th></tr>"]
+    for name, m in res.margins:
+        disk = "&ndash;"
+        if m.disk is not None and m.disk.alpha > 0:
+            disk = f"{_num(m.disk.gain_high_db, '.2f')}, {_num(m.disk.phase_deg, '.1f')}"
+        st = "<span class='ok'>stable</span>" if m.closed_loop_stable else \
+            "<span class='bad'>UNSTABLE</span>"
+        rows.append(f"<tr><td class='l'>{_e(name)}</td><td class='l'>{_e(m.loop_name)}</td>"
+                    f"<td>{_at(m.gm_high_db, m.gm_high_frequency)}</td>"
+                    f"<td>{_at(m.gm_low_db, m.gm_low_frequency)}</td>"
+                    f"<td>{_at(m.pm_deg, m.pm_frequency, '.1f')}</td><td>{disk}</td>"
+                    f"<td>{len(m.gain_crossovers)} / {len(m.phase_crossovers)}</td>"
+                    f"<td>{st}</td></tr>")
+    rows.append("</table>")
+    details = "".join(f"<details><summary>all crossings and peaks, {_e(name)} loop</summary>"
+                      f"<pre>{_e(m.table())}</pre></details>" for name, m in res.margins)
+    return "\n".join(rows) + details
+
+
+def _modes_table(res: ConditionResult) -> str:
+    rows = ["<table class='modes'><tr><th>#</th><th>eigenvalue</th><th>frequency (rad/s)</th>"
+            "<th>damping &zeta;</th></tr>"]
+    for k, md in enumerate(res.modes, start=1):
+        e = md.eigenvalue
+        cls = " class='bad'" if md.damping <= 0 else ""
+        ev = f"{e.real:.4g}" + (f" &plusmn; {e.imag:.4g}j" if e.imag > 0 else "")
+        rows.append(f"<tr{cls}><td>{k}</td><td>{ev}</td><td>{md.frequency_rad_s:.4g}</td>"
+                    f"<td>{md.damping:.4f}</td></tr>")
+    rows.append("</table>")
+    return "\n".join(rows)
+
+
+def _response_table(summary) -> str:
+    rows = ["<table><tr><th class='l'>output</th><th>peak</th><th>final</th></tr>"]
+    for name, peak, _absmax, final in summary:
+        rows.append(f"<tr><td class='l'>{_e(name)}</td><td>{_num(peak, '.4g')}</td>"
+                    f"<td>{_num(final, '.4g')}</td></tr>")
+    rows.append("</table>")
+    return "\n".join(rows)
+
+
+def _anchor(name):
+    return "c-" + re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-")
+
+
+def _condition_html(res: ConditionResult, opt: ReportOptions) -> str:
+    c = res.cond
+    out = [f"<h2 id='{_anchor(c.name)}'>{_e(c.name)}</h2>",
+           f"<p>Systems file <code>{_e(c.path.name)}</code>"
+           + (f"; open loop <i>{_e(c.open_loop.title)}</i> ({c.open_loop.n_states} states)"
+              if c.open_loop else "")
+           + (f"; closed loop <i>{_e(c.closed_loop.title)}</i> ({c.closed_loop.n_states} states)"
+              if c.closed_loop else "") + "</p>"]
+    for n in res.notes:
+        out.append(f"<p class='note'>{_e(n)}</p>")
+    if res.margins:
+        out.append(f"<h3>Stability margins (one loop open, others closed with u = "
+                   f"{'+' if opt.closure_sign > 0 else '-'}y; negative-feedback L = "
+                   f"{'-' if opt.closure_sign > 0 else '+'}G)</h3>")
+        out.append(_margins_table(res))
+    if res.stability is not None:
+        st = res.stability
+        word = "<span class='ok'>stable</span>" if st.stable else \
+            f"<span class='bad'>UNSTABLE ({st.unstable} eigenvalues with Re &ge; 0)</span>"
+        out.append(f"<h3>Closed-loop modes: {word}</h3>"
+                   f"<p>Largest real part {st.max_real:.4g}; {st.neutral} eigenvalues at the "
+                   "origin (uncontrolled integrators) not counted. Least-damped modes:</p>")
+        out.append(_modes_table(res))
+    for key, alt in (("nichols", "Nichols chart"), ("bode", "Bode diagram")):
+        if key in res.images:
+            out.append(_img(res.images[key], f"{alt} {c.name}"))
+    for key, what in (("step", f"Response to {opt.command_deg:g}&deg; attitude commands"),
+                      ("gust", f"Response to a {opt.gust_ftps:g} ft/s wind-gust pulse of "
+                               f"{opt.gust_duration:g} s")):
+        r = getattr(res, key)
+        if r is None:
+            continue
+        out.append(f"<h3>{what}</h3><p>inputs: {_e(', '.join(r['inputs']))}</p>")
+        if r["diverges_at"] is not None:
+            out.append(f"<p class='bad'>the response diverges (shown up to "
+                       f"t = {r['diverges_at']:.3g} s)</p>")
+        out.append(_img(res.images[key], what))
+        out.append(_response_table(r["summary"]))
+    return "\n".join(out)
+
+
+def _trajectory_table(results) -> str:
+    rows = ["<table class='trajectory'><tr><th class='l'>condition</th>"
+            "<th>min GM increase (dB, loop)</th><th>worst GM reduction (dB, loop)</th>"
+            "<th>min PM (deg, loop)</th><th>least damping &zeta; (rad/s)</th>"
+            "<th>closed loop</th></tr>"]
+    for r in results:
+        def pick(attr, best):
+            vals = [(getattr(m, attr), name) for name, m in r.margins
+                    if getattr(m, attr) is not None]
+            if not vals:
+                return "&ndash;"
+            v, name = best(vals)
+            return f"{v:.2f} ({_e(name)})"
+        gm_hi = pick("gm_high_db", min)
+        gm_lo = pick("gm_low_db", max)
+        pm = pick("pm_deg", min)
+        md = f"{r.modes[0].damping:.4f} ({r.modes[0].frequency_rad_s:.3g})" if r.modes else "&ndash;"
+        if r.stability is None:
+            st = "&ndash;"
+        else:
+            st = "<span class='ok'>stable</span>" if r.stability.stable else \
+                "<span class='bad'>UNSTABLE</span>"
+        rows.append(f"<tr><td class='l'><a href='#{_anchor(r.cond.name)}'>{_e(r.cond.name)}"
+                    f"</a></td><td>{gm_hi}</td><td>{gm_lo}</td><td>{pm}</td><td>{md}</td>"
+                    f"<td>{st}</td></tr>")
+    rows.append("</table>")
+    return "\n".join(rows)
+
+
+def _axis_charts(results) -> str:
+    """One Nichols chart per loop across the trajectory (seed Figure 7.2)."""
+    names = []
+    for r in results:
+        for n, _w, _h in r.curves:
+            if n not in names:
+                names.append(n)
+    out = []
+    for n in names:
+        curves, ms = [], {}
+        for r in results:
+            for (cn, w, h), (_mn, m) in zip(r.curves, r.margins):
+                if cn == n:
+                    curves.append((r.cond.name, w, h))
+                    ms[r.cond.name] = m
+        if len(curves) > 1:
+            out.append(_img(_png(plots.nichols_plot(curves, title=f"{n} loop, all conditions",
+                                                    margins=ms)), f"{n} Nichols"))
+    return "\n".join(out)
+
+
+def write_report(folder, out_path="report.html", options: ReportOptions | None = None,
+                 log: Callable[[str], None] = _quiet) -> Path:
+    """Write the HTML report of every flight condition found in ``folder``.
+
+    Parameters
+    ----------
+    folder : path-like
+        Searched recursively for ``*.h5`` systems files (see
+        :func:`find_conditions`).
+    out_path : path-like
+        The HTML file to write.
+    options : ReportOptions, optional
+        Frequency grid, simulation length and excitations.
+    log : callable, optional
+        Progress messages.
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+
+    Raises
+    ------
+    FlixpyError
+        When the folder holds no open-loop or closed-loop analysis systems.
+    """
+    opt = options or ReportOptions()
+    t0 = time.perf_counter()
+    conds = find_conditions(folder)
+    if not conds:
+        raise FlixpyError(f"{folder}: no systems titled 'Open-Loop System at ...' or "
+                          "'Closed-Loop Simulation System at ...' in the *.h5 files below "
+                          "it (run the input files first: flixpy run FOLDER)")
+    log(f"report: {len(conds)} flight conditions: {', '.join(c.name for c in conds)}")
+    results = [analyze_condition(c, opt, log) for c in conds]
+    body = [f"<h1>Flight-control stability and performance: {_e(Path(folder).name)}</h1>",
+            f"<p>{len(results)} flight conditions from <code>{_e(str(folder))}</code>. "
+            f"Frequency grid {(opt.omega.size if opt.omega is not None else 44000)} points; "
+            f"simulations {opt.t_end:g} s with a {opt.dt:g} s step (exact zero-order-hold "
+            "discretization).</p>",
+            "<h2 id='trajectory'>Across the trajectory</h2>", _trajectory_table(results),
+            _axis_charts(results)]
+    body += [_condition_html(r, opt) for r in results]
+    page = ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+            f"<title>flixpy report: {_e(Path(folder).name)}</title><style>{_CSS}</style>"
+            "</head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(page, encoding="utf-8")
+    tmp.replace(out)
+    log(f"report: wrote {out} ({len(page) // 1024} kB, {time.perf_counter() - t0:.1f} s)")
+    return out

@@ -1,0 +1,405 @@
+"""Linear time simulation of state-space systems, with exact discretization.
+
+:func:`simulate` integrates ``x' = A x + B u, y = C x + D u`` on a uniform
+time grid by the EXACT discretization of the continuous system for an input
+history that is
+
+- ``"zoh"`` (default): piecewise constant, ``u(t) = u[k]`` on
+  ``[t[k], t[k+1])`` (zero-order hold).  Steps and square pulses whose edges
+  fall on grid points are reproduced exactly, so this is the default for the
+  attitude-step and wind-gust-pulse simulations of the seed (Section 8).
+- ``"foh"``: piecewise linear between the samples (first-order hold, the
+  interpolation of ``scipy.signal.lsim`` and ``control.forced_response``).
+
+The discrete matrices come from one matrix exponential of an augmented
+matrix (``scipy.linalg.expm``, no numerical integration)::
+
+    ZOH:  expm([[A, B], [0, 0]] dt)            = [[Phi, G1], [0, I]]
+    FOH:  expm([[A, B, 0], [0, 0, I/dt], [0, 0, 0]] dt)
+                                               = [[Phi, G1, G2], [0, I, I], [0, 0, I]]
+
+with ``Phi = e^(A dt)``, ``G1 = int_0^dt e^(A s) ds B`` and ``G2`` the
+response to a unit ramp over one step; then
+
+    ZOH:  x[k+1] = Phi x[k] + G1 u[k]
+    FOH:  x[k+1] = Phi x[k] + (G1 - G2) u[k] + G2 u[k+1]
+
+The result is exact (to rounding) for any A: unstable, defective, or with
+eigenvalues at the origin (the rigid-body attitude integrators).
+
+Signal builders :func:`step` and :func:`pulse` make input histories;
+:func:`select` finds inputs or outputs by label or 1-based index.
+:func:`modes` and :func:`stability` summarize the eigenvalues of a closed
+loop (least-damped modes, stable yes/no).
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import FlixpyError
+from ..model import System
+
+__all__ = ["simulate", "discretize", "step", "pulse", "select", "input_history",
+           "is_angle_label", "modes", "Mode", "stability", "Stability", "time_grid"]
+
+
+# ---------------------------------------------------------------------------
+# time grid and discretization
+
+def time_grid(t_end: float, dt: float) -> np.ndarray:
+    """Uniform grid ``0, dt, 2 dt, ..., t_end`` (``t_end`` rounded to a step).
+
+    Raises
+    ------
+    FlixpyError
+        If ``dt`` or ``t_end`` is not a positive finite number.
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise FlixpyError(f"time step must be a positive number of seconds, got {dt!r}")
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise FlixpyError(f"end time must be a positive number of seconds, got {t_end!r}")
+    n = int(round(t_end / dt))
+    if n < 1:
+        raise FlixpyError(f"end time {t_end:g} s is shorter than one time step {dt:g} s")
+    if n > 50_000_000:
+        raise FlixpyError(f"{n} time steps is too many; use a larger time step")
+    return np.arange(n + 1) * float(dt)
+
+
+def _uniform_step(t: np.ndarray) -> float:
+    if t.ndim != 1 or t.size < 2:
+        raise FlixpyError(f"time vector must be 1-D with at least 2 points, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise FlixpyError("time vector contains NaN or infinite values")
+    d = np.diff(t)
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    if dt <= 0 or np.max(np.abs(d - dt)) > 1e-6 * dt + 1e-12 * max(abs(t[0]), abs(t[-1])):
+        raise FlixpyError("time vector must be uniformly spaced and increasing "
+                          f"(steps range from {d.min():.6g} to {d.max():.6g} s)")
+    return float(dt)
+
+
+def discretize(A, B, dt: float, method: str = "zoh"):
+    """Exact discrete-time matrices of ``x' = A x + B u`` for one step ``dt``.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        Shapes (n, n), (n, m).
+    dt : float
+        Time step in seconds.
+    method : {"zoh", "foh"}
+        Input hold between samples.
+
+    Returns
+    -------
+    Phi, G1, G2 : ndarray
+        ``x[k+1] = Phi x[k] + G1 u[k] + G2 (u[k+1] - u[k])``; ``G2`` is zero
+        for ``"zoh"``.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n, m = B.shape
+    if method == "zoh":
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = A * dt
+        M[:n, n:] = B * dt
+        E = scipy.linalg.expm(M)
+        return E[:n, :n], E[:n, n:], np.zeros((n, m))
+    if method == "foh":
+        M = np.zeros((n + 2 * m, n + 2 * m))
+        M[:n, :n] = A * dt
+        M[:n, n:n + m] = B * dt
+        M[n:n + m, n + m:] = np.eye(m)
+        E = scipy.linalg.expm(M)
+        return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+    raise FlixpyError(f"hold method must be 'zoh' or 'foh', got {method!r}")
+
+
+def simulate(system: System, t, u, x0=None, method: str = "zoh",
+             return_states: bool = False):
+    """Response of a linear system to an input history.
+
+    Parameters
+    ----------
+    system : System
+        Continuous-time state-space system.
+    t : array_like, shape (N,)
+        Uniformly spaced, increasing times in seconds (``t[0]`` need not be 0).
+    u : array_like, shape (N, m)
+        Input history, one column per system input (a 1-D array is accepted
+        for a single-input system).
+    x0 : array_like, shape (n,), optional
+        Initial state at ``t[0]`` (default zero).
+    method : {"zoh", "foh"}, optional
+        Hold between samples, see the module docstring (default ``"zoh"``).
+    return_states : bool, optional
+        Also return the state history.
+
+    Returns
+    -------
+    y : ndarray, shape (N, p)
+        Output history.
+    x : ndarray, shape (N, n)
+        State history (only when ``return_states``).
+
+    Raises
+    ------
+    FlixpyError
+        For a non-uniform time vector or inputs of the wrong shape.
+    """
+    t = np.asarray(t, dtype=float)
+    dt = _uniform_step(t)
+    N = t.size
+    n, m, p = system.n_states, system.n_inputs, system.n_outputs
+    u = np.asarray(u, dtype=float)
+    if u.ndim == 1 and m == 1 and u.size == N:
+        u = u.reshape(N, 1)
+    if u.ndim == 1 and N == 1:
+        u = u.reshape(1, -1)
+    if u.shape != (N, m):
+        raise FlixpyError(f"system '{system.title}': input history has shape {u.shape}, "
+                          f"expected ({N}, {m}) (one row per time, one column per input)")
+    if not np.all(np.isfinite(u)):
+        raise FlixpyError("input history contains NaN or infinite values")
+    x = np.zeros((N, n))
+    if x0 is not None:
+        x0 = np.asarray(x0, dtype=float).ravel()
+        if x0.size != n:
+            raise FlixpyError(f"system '{system.title}': initial state has {x0.size} "
+                              f"values, expected {n}")
+        x[0] = x0
+    if n:
+        Phi, G1, G2 = discretize(system.A, system.B, dt, method)
+        drive = u[:-1] @ G1.T
+        if method == "foh":
+            drive += (u[1:] - u[:-1]) @ G2.T
+        PhiT = Phi.T
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(N - 1):
+                x[k + 1] = x[k] @ PhiT + drive[k]
+    with np.errstate(over="ignore", invalid="ignore"):
+        y = x @ system.C.T + u @ system.D.T
+    return (y, x) if return_states else y
+
+
+# ---------------------------------------------------------------------------
+# signals
+
+def _tol(t) -> float:
+    t = np.asarray(t, dtype=float)
+    span = float(np.max(np.abs(t))) if t.size else 1.0
+    return 1e-9 * max(span, 1.0)
+
+
+def step(t, start: float = 0.0, amplitude: float = 1.0) -> np.ndarray:
+    """Step of ``amplitude`` at time ``start``: ``amplitude`` for ``t >= start``.
+
+    Parameters
+    ----------
+    t : array_like
+        Times in seconds.
+    start : float
+        Step time in seconds.
+    amplitude : float
+        Step size, in the units of the input it drives.
+
+    Returns
+    -------
+    ndarray, same shape as ``t``
+    """
+    t = np.asarray(t, dtype=float)
+    return np.where(t >= start - _tol(t), float(amplitude), 0.0)
+
+
+def pulse(t, start: float, duration: float, amplitude: float = 1.0) -> np.ndarray:
+    """Square pulse: ``amplitude`` for ``start <= t < start + duration``.
+
+    With the zero-order hold of :func:`simulate` and edges on grid points the
+    pulse lasts exactly ``duration`` seconds (e.g. the seed's 30 ft/s wind
+    gust of 5 s).
+
+    Raises
+    ------
+    FlixpyError
+        If ``duration`` is not positive.
+    """
+    if not (np.isfinite(duration) and duration > 0):
+        raise FlixpyError(f"pulse duration must be positive, got {duration!r}")
+    t = np.asarray(t, dtype=float)
+    tol = _tol(t)
+    return np.where((t >= start - tol) & (t < start + duration - tol), float(amplitude), 0.0)
+
+
+# ---------------------------------------------------------------------------
+# signal selection
+
+def select(system: System, names_or_indices, which: str = "outputs") -> list[int]:
+    """0-based indices of inputs or outputs given by label or 1-based number.
+
+    Parameters
+    ----------
+    system : System
+    names_or_indices : int, str or sequence of them
+        Each item is a 1-based number (an ``int`` or a string of digits), a
+        label (case-insensitive, surrounding blanks ignored), or a piece of a
+        label that matches exactly one label (e.g. ``"Roll Attitude (phi)"``).
+    which : {"outputs", "inputs"}
+
+    Returns
+    -------
+    list of int
+
+    Raises
+    ------
+    FlixpyError
+        When a number is out of range or a name matches no label or several;
+        the message lists the closest labels.
+    """
+    if which not in ("outputs", "inputs"):
+        raise FlixpyError(f"which must be 'outputs' or 'inputs', got {which!r}")
+    labels = system.outputs if which == "outputs" else system.inputs
+    if isinstance(names_or_indices, (str, int, np.integer)):
+        names_or_indices = [names_or_indices]
+    return [_select_one(system, labels, item, which) for item in names_or_indices]
+
+
+def _select_one(system, labels, item, which) -> int:
+    kind = which[:-1]
+    count = len(labels)
+    if isinstance(item, (bool, np.bool_)):
+        raise FlixpyError(f"{kind} must be a 1-based number or a label, got {item!r}")
+    if isinstance(item, (int, np.integer)) or (isinstance(item, str) and item.strip().isdigit()):
+        k = int(item)
+        if not 1 <= k <= count:
+            raise FlixpyError(f"{kind} {k} does not exist: system '{system.title}' has "
+                              f"{which} 1..{count} (numbers are 1-based)")
+        return k - 1
+    if not isinstance(item, str):
+        raise FlixpyError(f"{kind} must be a 1-based number or a label, got {item!r}")
+    key = " ".join(item.split()).lower()
+    norm = [" ".join(s.split()).lower() for s in labels]
+    exact = [i for i, s in enumerate(norm) if s == key]
+    if exact:
+        return exact[0]
+    part = [i for i, s in enumerate(norm) if key and key in s]
+    if len(part) == 1:
+        return part[0]
+    if len(part) > 1:
+        shown = ", ".join(f"{i + 1} '{labels[i]}'" for i in part[:8])
+        raise FlixpyError(f"{kind} '{item}' matches {len(part)} {which} of system "
+                          f"'{system.title}': {shown}{', ...' if len(part) > 8 else ''}; "
+                          "give more of the label or its number")
+    close = difflib.get_close_matches(key, norm, n=4, cutoff=0.4)
+    if close:
+        hint = "closest: " + ", ".join(f"{norm.index(c) + 1} '{labels[norm.index(c)]}'"
+                                       for c in close)
+    else:
+        hint = "known: " + ", ".join(f"{i + 1} '{s}'" for i, s in enumerate(labels[:8])) \
+               + (", ..." if count > 8 else "")
+    raise FlixpyError(f"no {kind} labelled '{item}' in system '{system.title}' ({hint})")
+
+
+_ANGLE_UNIT = re.compile(r"\brad(ians?)?\b", re.IGNORECASE)
+
+
+def is_angle_label(label: str) -> bool:
+    """True when a signal label states radians (``rad``, ``radians``, ``rad/sec``)."""
+    return bool(_ANGLE_UNIT.search(label))
+
+
+def input_history(system: System, t, steps=(), pulses=()) -> np.ndarray:
+    """Input history (len(t), m) from steps and pulses, summed per input.
+
+    Parameters
+    ----------
+    system : System
+    t : array_like
+    steps : iterable of (input, amplitude, start)
+        ``input`` by label or 1-based number (see :func:`select`).
+    pulses : iterable of (input, amplitude, start, duration)
+    """
+    t = np.asarray(t, dtype=float)
+    u = np.zeros((t.size, system.n_inputs))
+    for inp, amp, start in steps:
+        (j,) = select(system, [inp], "inputs")
+        u[:, j] += step(t, start, amp)
+    for inp, amp, start, dur in pulses:
+        (j,) = select(system, [inp], "inputs")
+        u[:, j] += pulse(t, start, dur, amp)
+    return u
+
+
+# ---------------------------------------------------------------------------
+# closed-loop modes
+
+@dataclass
+class Mode:
+    """One eigenvalue (or complex pair, listed once with ``imag >= 0``)."""
+
+    eigenvalue: complex
+    frequency_rad_s: float        # natural frequency |lambda|
+    damping: float                # -Re(lambda) / |lambda|; 1 for lambda = 0
+
+    def to_dict(self) -> dict:
+        return {"real": float(self.eigenvalue.real), "imag": float(self.eigenvalue.imag),
+                "frequency_rad_s": self.frequency_rad_s, "damping": self.damping}
+
+
+def _zero_tol(A) -> float:
+    return 1e-9 * max(1.0, float(np.linalg.norm(A, 1))) if A.size else 0.0
+
+
+def modes(system: System, zero_tol: float | None = None) -> list[Mode]:
+    """Modes of a system sorted from the least damped, origin modes left out.
+
+    Eigenvalues with ``|lambda| <= zero_tol`` (default ``1e-9 max(1, |A|_1)``)
+    are neutral rigid-body integrators (altitude, cross-range) and are not
+    listed.  A complex pair is listed once (positive imaginary part).
+    """
+    ev = system.eigenvalues()
+    tol = _zero_tol(system.A) if zero_tol is None else zero_tol
+    out = []
+    for e in ev:
+        if abs(e) <= tol or e.imag < 0:
+            continue
+        w = float(abs(e))
+        out.append(Mode(complex(e), w, float(-e.real / w)))
+    out.sort(key=lambda md: (md.damping, md.frequency_rad_s))
+    return out
+
+
+@dataclass
+class Stability:
+    """Stability of a system from its eigenvalues."""
+
+    stable: bool
+    max_real: float               # largest real part of the eigenvalues not at the origin
+    neutral: int                  # eigenvalues at the origin (ignored)
+    unstable: int                 # eigenvalues with positive real part
+
+    def to_dict(self) -> dict:
+        return {"stable": self.stable, "max_real": self.max_real,
+                "neutral": self.neutral, "unstable": self.unstable}
+
+
+def stability(system: System, zero_tol: float | None = None) -> Stability:
+    """Stable when every eigenvalue not at the origin has a negative real part.
+
+    Eigenvalues at the origin (``|lambda| <= zero_tol``, see :func:`modes`)
+    belong to uncontrolled integrators such as the altitude change of the
+    seed's closed-loop systems; they are counted as ``neutral`` and do not
+    make the system unstable.
+    """
+    ev = system.eigenvalues()
+    tol = _zero_tol(system.A) if zero_tol is None else zero_tol
+    keep = ev[np.abs(ev) > tol]
+    max_real = float(np.max(keep.real)) if keep.size else float("-inf")
+    return Stability(stable=bool(max_real < 0.0), max_real=max_real,
+                     neutral=int(ev.size - keep.size), unstable=int(np.sum(keep.real >= 0.0)))

@@ -1,0 +1,553 @@
+"""Analysis commands of the ``flixpy`` command line: freq, margins, sim,
+sweep, report.
+
+:func:`register` adds them to the click group of :mod:`flixpy.cli`.
+Results go to stdout, progress to stderr; bad requests raise
+:class:`flixpy.errors.FlixpyError`, which the main CLI prints as one line
+(exit status 1).  See ``docs/analysis_cli.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from .errors import FlixpyError
+
+__all__ = ["register", "parse_step", "parse_pulse"]
+
+DEG = 180.0 / math.pi
+
+
+def _log(msg: str) -> None:
+    click.echo(msg, err=True)
+
+
+def _load_system(path, title):
+    from .systems_file import load
+
+    return load(path).system(title)
+
+
+def _grid(n, wmin, wmax):
+    if n < 2:
+        raise FlixpyError(f"--grid needs at least 2 frequencies, got {n}")
+    if not (0 < wmin < wmax) or not (math.isfinite(wmin) and math.isfinite(wmax)):
+        raise FlixpyError(f"frequency range must satisfy 0 < wmin < wmax, got {wmin:g}..{wmax:g}")
+    return np.logspace(math.log10(wmin), math.log10(wmax), int(n))
+
+
+def _closure(value: str) -> int:
+    try:
+        v = int(str(value).strip())
+    except ValueError:
+        v = 0
+    if v not in (1, -1):
+        raise FlixpyError(f"--closure must be +1 or -1, got {value!r}")
+    return v
+
+
+def _loop_arg(value):
+    if value is None:
+        return None
+    v = value.strip()
+    return int(v) if v.lstrip("+").isdigit() else v
+
+
+def _suffix(path: Path, allowed, what):
+    suf = path.suffix.lower()
+    if suf not in allowed:
+        raise FlixpyError(f"{path}: unknown {what} format '{path.suffix}'; use "
+                          + " or ".join(allowed))
+    return suf
+
+
+_grid_options = [
+    click.option("--grid", "n_grid", type=int, default=44000, show_default=True,
+                 help="Number of log-spaced frequencies."),
+    click.option("--wmin", type=float, default=1e-3, show_default=True, help="Lowest frequency (rad/s)."),
+    click.option("--wmax", type=float, default=1e3, show_default=True, help="Highest frequency (rad/s)."),
+    click.option("--closure", default="+1", show_default=True, metavar="+1|-1",
+                 help="Sign of the unity feedback closing the loops (Flixan open-loop systems: +1, u = +y)."),
+]
+
+
+def _with(options):
+    def deco(f):
+        for o in reversed(options):
+            f = o(f)
+        return f
+    return deco
+
+
+# ---------------------------------------------------------------------------
+# freq
+
+def _write_freq(path: Path, w, h, meta):
+    from .analysis.plots import magnitude_db
+
+    suf = _suffix(path, (".csv", ".h5"), "frequency-response")
+    db, ph = magnitude_db(h), _phase(h)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if suf == ".csv":
+        with open(path, "w", newline="") as f:
+            _freq_csv(f, w, h, db, ph)
+    else:
+        import h5py
+
+        with h5py.File(path, "w") as f:
+            for k, v in (("omega_rad_s", w), ("magnitude_dB", db), ("phase_deg", ph),
+                         ("response", h)):
+                f.create_dataset(k, data=v)
+            for k, v in meta.items():
+                f.attrs[k] = v
+
+
+def _phase(h):
+    """Unwrapped phase (deg), continuous along the grid from its first point."""
+    return np.degrees(np.unwrap(np.angle(h)))
+
+
+def _freq_csv(f, w, h, db, ph):
+    wr = csv.writer(f, lineterminator="\n")
+    wr.writerow(["omega_rad_s", "magnitude_dB", "phase_deg", "real", "imag"])
+    for row in zip(w, db, ph, h.real, h.imag):
+        wr.writerow([f"{v:.10g}" for v in row])
+
+
+def freq_cmd(systems, title, loop, closure, n_grid, wmin, wmax, out, plot, nichols, raw):
+    """Frequency response across one opened loop, the other loops closed.
+
+    SYSTEMS is a systems file (.h5 or .Qdr) and TITLE a system in it:
+    normally an "Open-Loop System at ..." with the loops broken at the TVC
+    input.  --loop opens one loop (1-based number, roll/pitch/yaw or an
+    input label); the other loops are closed with u = CLOSURE * y (Flixan:
+    +1, the flight control system carries the minus signs).  Without
+    --loop the system must be SISO and is taken as it is.
+
+    The response written is the loop transfer in the negative-feedback
+    convention, L = -CLOSURE * G (critical point -180 deg, 0 dB, the one the
+    margins command analyses); --raw writes G itself.  CSV columns:
+    omega_rad_s, magnitude_dB, phase_deg (unwrapped), real, imag.  Without
+    --out the CSV goes to stdout.  --plot writes a Bode diagram, --nichols a
+    Nichols chart with the margins marked (.png, .pdf or .svg).
+    """
+    from .analysis.report import loop_response
+
+    sys_ = _load_system(systems, title)
+    sign = _closure(closure)
+    w = _grid(n_grid, wmin, wmax)
+    for p, allowed, what in ((out, (".csv", ".h5"), "frequency-response"),
+                             (plot, (".png", ".pdf", ".svg"), "plot"),
+                             (nichols, (".png", ".pdf", ".svg"), "plot")):
+        if p is not None:
+            _suffix(p, allowed, what)
+    lp = _loop_arg(loop)
+    if lp is None and (sys_.n_inputs != 1 or sys_.n_outputs != 1):
+        raise FlixpyError(f"system '{sys_.title}' has {sys_.n_inputs} inputs and "
+                          f"{sys_.n_outputs} outputs: choose the loop to open with --loop "
+                          "(a 1-based number, roll/pitch/yaw or an input label)")
+    if lp is not None:
+        from .analysis.loops import loop_index
+        loop_index(sys_, lp)
+    _log(f"freq: '{sys_.title}'" + (f", loop {lp} open" if lp is not None else "")
+         + f", {w.size} frequencies {wmin:g}..{wmax:g} rad/s")
+    L, h = loop_response(sys_, lp, sign, w, raw=raw)
+    label = L.inputs[0] if lp is not None else sys_.title
+    meta = {"system": sys_.title, "transfer": L.title, "loop": str(lp) if lp is not None else "",
+            "closure_sign": sign, "convention": "G (raw)" if raw else "L = -closure_sign * G"}
+    if out is None:
+        from .analysis.plots import magnitude_db
+        _freq_csv(sys.stdout, w, h, magnitude_db(h), _phase(h))
+    else:
+        _write_freq(out, w, h, meta)
+        k = int(np.argmax(np.abs(h)))
+        click.echo(f"{out}: {w.size} frequencies of '{L.title}' "
+                   f"(peak {20 * math.log10(abs(h[k])):.2f} dB at {w[k]:.4g} rad/s)")
+    if plot is not None or nichols is not None:
+        from .analysis import plots
+        ms = None
+        if nichols is not None:
+            from .analysis.margins import margins
+            ms = {label: margins(L if not raw else _negate(L, sign), w)}
+        if plot is not None:
+            plots.bode_plot([(label, w, h)], plot, title=f"Bode: {L.title}", margins=ms)
+            click.echo(f"{plot}: Bode diagram")
+        if nichols is not None:
+            hn = h if not raw else -sign * h
+            plots.nichols_plot([(label, w, hn)], nichols, title=f"Nichols: {sys_.title}",
+                               margins=ms)
+            click.echo(f"{nichols}: Nichols chart")
+
+
+def _negate(G, sign):
+    from .model import System
+    return System(title=G.title, A=G.A, B=G.B, C=-sign * G.C, D=-sign * G.D,
+                  inputs=G.inputs, states=G.states, outputs=G.outputs)
+
+
+# ---------------------------------------------------------------------------
+# margins
+
+def margins_cmd(systems, title, loops, all_loops, as_json, closure, n_grid, wmin, wmax):
+    """Every stability margin of one loop or of every loop.
+
+    SYSTEMS is a systems file and TITLE a system in it.  --loop (repeatable)
+    opens one loop at a time (1-based number, roll/pitch/yaw or an input
+    label) with the other loops closed by u = CLOSURE * y; --all-loops (the
+    default for a square multi-loop system) analyses each loop in turn.  A
+    SISO system without --loop is taken as the negative-feedback loop
+    transfer L itself.
+
+    Prints a table per loop (gain crossovers with phase margins, phase
+    crossovers with gain-increase and gain-reduction margins, resonance
+    peaks, disk and vector margins, closed-loop stability), or with --json
+    one JSON document: {"system": TITLE, "loops": [...]}.
+    """
+    from .analysis.margins import loop_margins, margins
+
+    sys_ = _load_system(systems, title)
+    sign = _closure(closure)
+    w = _grid(n_grid, wmin, wmax)
+    if loops and all_loops:
+        raise FlixpyError("give either --loop or --all-loops, not both")
+    square = sys_.n_inputs == sys_.n_outputs
+    if loops:
+        todo = [_loop_arg(x) for x in loops]
+    elif all_loops or (square and sys_.n_inputs > 1):
+        if not square:
+            raise FlixpyError(f"system '{sys_.title}' has {sys_.n_inputs} inputs and "
+                              f"{sys_.n_outputs} outputs: --all-loops needs one input and "
+                              "one output per loop")
+        todo = list(range(1, sys_.n_inputs + 1))
+    else:
+        todo = [None]
+    results = []
+    for lp in todo:
+        _log(f"margins: '{sys_.title}'" + (f", loop {lp}" if lp is not None else "")
+             + f", {w.size} frequencies")
+        if lp is None:
+            if sys_.n_inputs != 1 or sys_.n_outputs != 1:
+                raise FlixpyError(f"system '{sys_.title}' is not SISO: use --loop or --all-loops")
+            results.append(margins(sys_, w))
+        else:
+            results.append(loop_margins(sys_, lp, sign, w))
+    if as_json:
+        click.echo(json.dumps({"system": sys_.title, "loops": [m.to_dict() for m in results]},
+                              indent=1, allow_nan=False))
+    else:
+        click.echo("\n\n".join(m.table() for m in results))
+
+
+# ---------------------------------------------------------------------------
+# sim
+
+def _float(text, what, spec):
+    try:
+        v = float(text)
+    except ValueError:
+        raise FlixpyError(f"{spec}: {what} '{text}' is not a number") from None
+    if not math.isfinite(v):
+        raise FlixpyError(f"{spec}: {what} must be finite")
+    return v
+
+
+def parse_step(spec: str):
+    """``INPUT=AMPLITUDE[@START]`` -> (input, amplitude, start)."""
+    inp, eq, rest = spec.rpartition("=")
+    if not eq or not inp.strip() or not rest.strip():
+        raise FlixpyError(f"--step '{spec}': expected INPUT=AMPLITUDE[@START], "
+                          "e.g. 2=1@0 or 'Pitch Attitude Command (rad)=0.01745'")
+    amp, at, start = rest.partition("@")
+    return (_input_key(inp), _float(amp, "amplitude", f"--step '{spec}'"),
+            _float(start, "start time", f"--step '{spec}'") if at else 0.0)
+
+
+def parse_pulse(spec: str):
+    """``INPUT=AMPLITUDE@START:DURATION`` -> (input, amplitude, start, duration)."""
+    inp, eq, rest = spec.rpartition("=")
+    amp, at, when = rest.partition("@")
+    start, colon, dur = when.partition(":")
+    if not eq or not inp.strip() or not at or not colon:
+        raise FlixpyError(f"--pulse '{spec}': expected INPUT=AMPLITUDE@START:DURATION, "
+                          "e.g. 4=30@1:5 (30 ft/s gust from 1 s for 5 s)")
+    where = f"--pulse '{spec}'"
+    d = _float(dur, "duration", where)
+    if d <= 0:
+        raise FlixpyError(f"{where}: duration must be positive")
+    return (_input_key(inp), _float(amp, "amplitude", where), _float(start, "start time", where), d)
+
+
+def _input_key(text):
+    t = text.strip()
+    return int(t) if t.isdigit() else t
+
+
+def _output_keys(values):
+    keys = []
+    for v in values:
+        parts = [p.strip() for p in v.split(",")]
+        if len(parts) > 1 and all(p.isdigit() for p in parts):
+            keys.extend(int(p) for p in parts)
+        else:
+            keys.append(_input_key(v))
+    return keys
+
+
+def sim_cmd(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, method, out, plot):
+    """Time response of a system to steps and square pulses.
+
+    SYSTEMS is a systems file and TITLE a system in it, normally a
+    "Closed-Loop Simulation System at ...".  Inputs are named by 1-based
+    number or label (a unique piece of a label is enough).
+
+    --step INPUT=AMPLITUDE[@START] (repeatable) adds a step at START
+    (default 0 s); --pulse INPUT=AMPLITUDE@START:DURATION adds a square
+    pulse.  Amplitudes are in the input's units (radians for attitude
+    commands); with --deg, amplitudes of inputs whose label states radians
+    ("rad", "radians", "rad/sec") are given in degrees (deg/s) instead.
+    Example, 1 deg pitch and yaw commands and a 30 ft/s gust of 5 s at 60 s:
+
+    \b
+        flixpy sim T108.h5 "Closed-Loop Simulation System at T=108 sec" --deg
+        --step 2=1 --step 3=1 --pulse 4=30@60:5 --t-end 100
+
+    --outputs picks outputs (repeatable, or a comma list of numbers; default
+    all); --deg-out reports outputs in radians as degrees.  The simulation
+    is the exact discretization of the continuous system with zero-order
+    hold (--method foh: first-order hold) on the grid 0, DT, ..., T_END.
+    CSV columns: time_s, then one column per output; without --out the CSV
+    goes to stdout, with --out a peak/final summary is printed.
+    """
+    from .analysis.sim import input_history, is_angle_label, select, simulate, stability, time_grid
+
+    sys_ = _load_system(systems, title)
+    for p, allowed, what in ((out, (".csv", ".h5"), "simulation"),
+                             (plot, (".png", ".pdf", ".svg"), "plot")):
+        if p is not None:
+            _suffix(p, allowed, what)
+    t = time_grid(t_end, dt)
+    st, pu = [parse_step(s) for s in steps], [parse_pulse(s) for s in pulses]
+    idx = select(sys_, _output_keys(outputs), "outputs") if outputs else list(range(sys_.n_outputs))
+    def resolve(key, amp):
+        (j,) = select(sys_, [key], "inputs")
+        lab = sys_.inputs[j]
+        if deg and is_angle_label(lab):
+            amp = amp / DEG
+        elif deg:
+            _log(f"sim: --deg: input {j + 1} '{lab}' is not in radians; amplitude used as given")
+        return j + 1, amp
+
+    for k, *_ in st + pu:
+        select(sys_, [k], "inputs")           # every name checked before any work
+    st = [(*resolve(k, a), s0) for k, a, s0 in st]
+    pu = [(*resolve(k, a), s0, d) for k, a, s0, d in pu]
+    if not st and not pu:
+        _log("sim: no --step or --pulse: the response is zero")
+    for j, a, s0 in st:
+        _log(f"sim: step {a:g} on input {j} '{sys_.inputs[j - 1]}' at {s0:g} s")
+    for j, a, s0, d in pu:
+        _log(f"sim: pulse {a:g} on input {j} '{sys_.inputs[j - 1]}' from {s0:g} s for {d:g} s")
+    u = input_history(sys_, t, st, pu)
+    stab = stability(sys_)
+    if not stab.stable:
+        _log(f"sim: warning: '{sys_.title}' is unstable (max real part {stab.max_real:.4g}): "
+             "the response diverges")
+    _log(f"sim: '{sys_.title}': {sys_.n_states} states, {t.size} times, dt {dt:g} s ({method})")
+    y = simulate(sys_, t, u, method=method)[:, idx]
+    labels = []
+    for c, i in enumerate(idx):
+        lab = sys_.outputs[i]
+        if deg_out and is_angle_label(lab):
+            y[:, c] *= DEG
+            lab += " [deg]"
+        labels.append(lab)
+    if out is None:
+        _sim_csv(sys.stdout, t, y, labels)
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if out.suffix.lower() == ".csv":
+            with open(out, "w", newline="") as f:
+                _sim_csv(f, t, y, labels)
+        else:
+            import h5py
+            with h5py.File(out, "w") as f:
+                f.create_dataset("time_s", data=t)
+                f.create_dataset("outputs", data=y)
+                f.create_dataset("inputs", data=u)
+                f.attrs["system"] = sys_.title
+                f.attrs["output_labels"] = labels
+                f.attrs["input_labels"] = list(sys_.inputs)
+                f.attrs["method"] = method
+        click.echo(f"{out}: {t.size} times x {len(idx)} outputs")
+        width = max(len(s) for s in labels)
+        click.echo(f"{'output':<{width}}  {'peak':>12}  {'at (s)':>8}  {'final':>12}")
+        for c, lab in enumerate(labels):
+            v = y[:, c]
+            k = int(np.nanargmax(np.abs(v))) if np.isfinite(v).any() else 0
+            click.echo(f"{lab:<{width}}  {v[k]:12.5g}  {t[k]:8.3f}  {v[-1]:12.5g}")
+    if plot is not None:
+        from .analysis.plots import time_plot
+        time_plot(t, {f"{i + 1}: {lab}": y[:, c] for c, (i, lab) in enumerate(zip(idx, labels))},
+                  plot, title=sys_.title)
+        click.echo(f"{plot}: time histories")
+
+
+def _sim_csv(f, t, y, labels):
+    wr = csv.writer(f, lineterminator="\n")
+    wr.writerow(["time_s"] + labels)
+    for k in range(t.size):
+        wr.writerow([f"{t[k]:.10g}"] + [f"{v:.10g}" for v in y[k]])
+
+
+# ---------------------------------------------------------------------------
+# sweep
+
+def _range(text):
+    lo, colon, hi = text.partition(":")
+    if not colon:
+        raise FlixpyError(f"--damping '{text}': expected LO:HI, e.g. 0.001:0.05")
+    return _float(lo, "lower end", f"--damping '{text}'"), _float(hi, "upper end", f"--damping '{text}'")
+
+
+def sweep_cmd(inputs, dataset, slosh, damping, closed_loop, rtol, as_json):
+    """Smallest slosh damping that keeps the closed loop stable.
+
+    For each input file (one per flight condition) the flight-vehicle
+    dataset (--dataset TITLE, default the only one) is rebuilt with the
+    damping ratio of slosh mode --slosh (e.g. LOX; both y and z) set to a
+    trial value, the rest of the batch (mixing, plant, open and closed
+    loops) is rebuilt in memory, and the damping range LO:HI is bisected for
+    the stability boundary: every closed-loop eigenvalue not at the origin
+    must have a negative real part.  Nothing is written to disk.
+
+    Prints one line per input file: the smallest stable damping (or that
+    the loop is stable over the whole range, or unstable at HI), the
+    nominal damping of the file and whether the nominal is stable.
+    """
+    from .analysis.sweep import slosh_damping_boundary
+
+    lo, hi = _range(damping)
+    results = []
+    for inp in inputs:
+        _log(f"sweep: {inp}: {slosh} damping {lo:g}..{hi:g}")
+        r = slosh_damping_boundary(inp, dataset, slosh, closed_loop, lo, hi, rtol=rtol, log=_log)
+        results.append(r)
+        if not as_json:
+            nominal = {True: "stable", False: "unstable", None: "not evaluated"}[r.nominal_stable]
+            if r.status == "boundary":
+                what = f"smallest stable damping {r.damping:.6g} (unstable at {r.bracket[0]:.6g})"
+            elif r.status == "stable at lo":
+                what = f"stable over the whole range: damping {r.damping:.6g} is enough"
+            else:
+                what = f"unstable even at damping {hi:g}"
+            click.echo(f"{inp}: {r.vehicle}: {r.slosh} {what}; nominal {r.nominal_damping:g}"
+                       + (f" ({nominal})" if r.nominal_stable is not None else ""))
+    if as_json:
+        click.echo(json.dumps([r.to_dict() for r in results], indent=1))
+
+
+# ---------------------------------------------------------------------------
+# report
+
+def report_cmd(folder, out, n_grid, wmin, wmax, t_end, dt, closure):
+    """One self-contained HTML report of every flight condition in FOLDER.
+
+    FOLDER is searched for systems files (*.h5, e.g. written by 'flixpy run')
+    holding "Open-Loop System at ..." and "Closed-Loop Simulation System at
+    ..." systems.  Per condition: margins of every loop (roll, pitch, yaw),
+    the least-damped closed-loop modes, Nichols and Bode charts, the response
+    to 1 deg attitude commands and to a 30 ft/s, 5 s wind-gust pulse; then a
+    table across the trajectory.  Images are embedded (base64 PNG), so the
+    page needs no network.  Prints the path written.
+    """
+    from .analysis.report import ReportOptions, write_report
+
+    opt = ReportOptions(omega=_grid(n_grid, wmin, wmax), closure_sign=_closure(closure),
+                        t_end=t_end, dt=dt)
+    path = write_report(folder, out, opt, log=_log)
+    click.echo(str(path))
+
+
+# ---------------------------------------------------------------------------
+
+def register(cli) -> None:
+    """Add the analysis commands to the ``flixpy`` click group."""
+    P = click.Path
+    sysarg = click.argument("systems", type=P(exists=True, dir_okay=False, path_type=Path))
+    titlearg = click.argument("title")
+
+    @cli.command(name="freq", help=freq_cmd.__doc__)
+    @sysarg
+    @titlearg
+    @click.option("--loop", "-l", metavar="LOOP", help="Loop to open: 1-based number, roll/pitch/yaw or input label.")
+    @_with(_grid_options)
+    @click.option("--out", "-o", type=P(dir_okay=False, path_type=Path), help="Write .csv or .h5.")
+    @click.option("--plot", type=P(dir_okay=False, path_type=Path), help="Bode diagram (.png/.pdf/.svg).")
+    @click.option("--nichols", type=P(dir_okay=False, path_type=Path), help="Nichols chart (.png/.pdf/.svg).")
+    @click.option("--raw", is_flag=True, help="Write G across the break instead of L = -closure*G.")
+    def freq(systems, title, loop, n_grid, wmin, wmax, closure, out, plot, nichols, raw):
+        freq_cmd(systems, title, loop, closure, n_grid, wmin, wmax, out, plot, nichols, raw)
+
+    @cli.command(name="margins", help=margins_cmd.__doc__)
+    @sysarg
+    @titlearg
+    @click.option("--loop", "-l", "loops", multiple=True, metavar="LOOP",
+                  help="Loop to open (repeatable).")
+    @click.option("--all-loops", is_flag=True, help="Every loop, one at a time.")
+    @click.option("--json", "as_json", is_flag=True, help="JSON on stdout instead of tables.")
+    @_with(_grid_options)
+    def margins_(systems, title, loops, all_loops, as_json, n_grid, wmin, wmax, closure):
+        margins_cmd(systems, title, loops, all_loops, as_json, closure, n_grid, wmin, wmax)
+
+    @cli.command(name="sim", help=sim_cmd.__doc__)
+    @sysarg
+    @titlearg
+    @click.option("--step", "steps", multiple=True, metavar="INPUT=AMP[@START]", help="Step input (repeatable).")
+    @click.option("--pulse", "pulses", multiple=True, metavar="INPUT=AMP@START:DURATION",
+                  help="Square pulse (repeatable).")
+    @click.option("--t-end", type=float, default=100.0, show_default=True, help="End time (s).")
+    @click.option("--dt", type=float, default=0.01, show_default=True, help="Time step (s).")
+    @click.option("--outputs", "outputs", multiple=True, metavar="LABEL_OR_INDEX",
+                  help="Output to keep (repeatable; default all).")
+    @click.option("--deg", is_flag=True, help="Amplitudes of radian inputs are in degrees.")
+    @click.option("--deg-out", is_flag=True, help="Report radian outputs in degrees.")
+    @click.option("--method", type=click.Choice(["zoh", "foh"]), default="zoh", show_default=True,
+                  help="Input hold of the exact discretization.")
+    @click.option("--out", "-o", type=P(dir_okay=False, path_type=Path), help="Write .csv or .h5.")
+    @click.option("--plot", type=P(dir_okay=False, path_type=Path), help="Time histories (.png/.pdf/.svg).")
+    def sim(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, method, out, plot):
+        sim_cmd(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, method, out, plot)
+
+    @cli.command(name="sweep", help=sweep_cmd.__doc__)
+    @click.argument("inputs", nargs=-1, required=True, type=P(exists=True, dir_okay=False, path_type=Path))
+    @click.option("--dataset", "-d", metavar="VEHICLE_TITLE", help="Flight-vehicle dataset (default: the only one).")
+    @click.option("--slosh", required=True, metavar="NAME", help="Slosh mode, e.g. LOX.")
+    @click.option("--damping", required=True, metavar="LO:HI", help="Damping range, e.g. 0.001:0.05.")
+    @click.option("--closed-loop", metavar="TITLE", help="Closed-loop system (default: the 'Closed-Loop ...' one).")
+    @click.option("--rtol", type=float, default=1e-3, show_default=True, help="Relative width of the final bracket.")
+    @click.option("--json", "as_json", is_flag=True, help="JSON on stdout.")
+    def sweep(inputs, dataset, slosh, damping, closed_loop, rtol, as_json):
+        sweep_cmd(inputs, dataset, slosh, damping, closed_loop, rtol, as_json)
+
+    @cli.command(name="report", help=report_cmd.__doc__)
+    @click.argument("folder", type=P(exists=True, file_okay=False, path_type=Path))
+    @click.option("--out", "-o", type=P(dir_okay=False, path_type=Path), default=Path("report.html"),
+                  show_default=True, help="HTML file to write.")
+    @click.option("--grid", "n_grid", type=int, default=44000, show_default=True,
+                  help="Number of log-spaced frequencies.")
+    @click.option("--wmin", type=float, default=1e-3, show_default=True, help="Lowest frequency (rad/s).")
+    @click.option("--wmax", type=float, default=1e3, show_default=True, help="Highest frequency (rad/s).")
+    @click.option("--t-end", type=float, default=30.0, show_default=True, help="Simulation length (s).")
+    @click.option("--dt", type=float, default=0.01, show_default=True, help="Simulation step (s).")
+    @click.option("--closure", default="+1", show_default=True, metavar="+1|-1",
+                  help="Sign of the feedback closing the loops.")
+    def report(folder, out, n_grid, wmin, wmax, t_end, dt, closure):
+        report_cmd(folder, out, n_grid, wmin, wmax, t_end, dt, closure)
