@@ -178,15 +178,18 @@ def _mfile_name(title: str) -> str:
 @click.argument("b", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--rtol", type=float, default=1e-9, show_default=True, help="Relative tolerance.")
 @click.option("--atol", type=float, default=0.0, show_default=True, help="Absolute tolerance.")
-def diff(a, b, rtol, atol):
+@click.option("--relative-to", type=click.Choice(["element", "matrix"]), default="element",
+              show_default=True, help="Take rtol of each element of B, or of the largest element of its matrix.")
+def diff(a, b, rtol, atol, relative_to):
     """Compare two systems files item by item; exit 1 when they differ.
 
-    An element passes when |a - b| <= atol + rtol * |b|.
+    An element passes when |a - b| <= atol + rtol * |b| (with
+    --relative-to matrix: atol + rtol * max|B| over its matrix).
     """
     from .diff import diff_systems_files
     from .systems_file import load
 
-    lines = diff_systems_files(load(a), load(b), rtol=rtol, atol=atol)
+    lines = diff_systems_files(load(a), load(b), rtol=rtol, atol=atol, relative_to=relative_to)
     for line in lines:
         click.echo(line)
     if lines:

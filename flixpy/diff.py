@@ -13,7 +13,11 @@
   and how many elements fail.
 
 Comparison rule, as in :func:`numpy.isclose` with ``b`` as the reference:
-an element passes when ``|a - b| <= atol + rtol * |b|``.
+an element passes when ``|a - b| <= atol + rtol * |b|``.  With
+``relative_to="matrix"`` the relative tolerance is taken of the largest
+element of the reference matrix instead, ``|a - b| <= atol + rtol *
+max|B|`` (a norm-wise comparison: it does not fail on elements that are
+zero in exact arithmetic and rounding noise in floating point).
 
 Comments and sources are only compared with ``metadata=True``; the order of
 items is not compared.
@@ -27,7 +31,7 @@ __all__ = ["diff_systems_files", "diff_arrays"]
 
 
 def diff_arrays(a: np.ndarray, b: np.ndarray, what: str, rtol: float = 1e-9,
-                atol: float = 0.0) -> str | None:
+                atol: float = 0.0, relative_to: str = "element") -> str | None:
     """One message if ``a`` and ``b`` differ beyond tolerance, else None.
 
     Parameters
@@ -38,11 +42,15 @@ def diff_arrays(a: np.ndarray, b: np.ndarray, what: str, rtol: float = 1e-9,
         Name used in the message, e.g. ``"system 'Plant': A"``.
     rtol, atol : float
         An element passes when ``|a - b| <= atol + rtol * |b|``.
+    relative_to : {"element", "matrix"}
+        ``"matrix"``: use ``max|b|`` of the whole matrix in place of ``|b|``.
 
     Returns
     -------
     str or None
     """
+    if relative_to not in ("element", "matrix"):
+        raise ValueError(f"relative_to must be 'element' or 'matrix', not {relative_to!r}")
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     if a.shape != b.shape:
@@ -51,7 +59,8 @@ def diff_arrays(a: np.ndarray, b: np.ndarray, what: str, rtol: float = 1e-9,
     if a.size == 0:
         return None
     err = np.abs(a - b)
-    bad = ~(err <= atol + rtol * np.abs(b))
+    ref = np.abs(b) if relative_to == "element" else np.full(b.shape, np.abs(b).max())
+    bad = ~(err <= atol + rtol * ref)
     if not bad.any():
         return None
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -59,7 +68,7 @@ def diff_arrays(a: np.ndarray, b: np.ndarray, what: str, rtol: float = 1e-9,
     # worst element: the one exceeding its tolerance by the largest factor
     # (the largest absolute difference among the failing ones when the
     # tolerance is zero)
-    tol = atol + rtol * np.abs(b)
+    tol = atol + rtol * ref
     with np.errstate(divide="ignore", invalid="ignore"):
         excess = np.where(tol > 0, err / np.where(tol > 0, tol, 1.0), np.inf)
     score = np.where(bad, excess, -1.0)
@@ -69,7 +78,7 @@ def diff_arrays(a: np.ndarray, b: np.ndarray, what: str, rtol: float = 1e-9,
     return (f"{what}: {int(bad.sum())} of {a.size} elements differ beyond tolerance; "
             f"worst ({i + 1},{j + 1}): {float(a[i, j])!r} vs {float(b[i, j])!r}; "
             f"max abs diff {float(err.max()):.3g}, max rel diff {float(rel.max()):.3g} "
-            f"(rtol={rtol:g}, atol={atol:g})")
+            f"(rtol={rtol:g}, atol={atol:g}" + (", relative to max|B|)" if relative_to == "matrix" else ")"))
 
 
 def _labels(a: list[str], b: list[str], what: str) -> str | None:
@@ -83,7 +92,7 @@ def _labels(a: list[str], b: list[str], what: str) -> str | None:
 
 
 def diff_systems_files(a, b, rtol: float = 1e-9, atol: float = 0.0,
-                       metadata: bool = False) -> list[str]:
+                       metadata: bool = False, relative_to: str = "element") -> list[str]:
     """Differences between two systems files, one message per finding.
 
     Parameters
@@ -94,6 +103,8 @@ def diff_systems_files(a, b, rtol: float = 1e-9, atol: float = 0.0,
         An element passes when ``|a - b| <= atol + rtol * |b|``.
     metadata : bool, optional
         Also compare comments and sources.
+    relative_to : {"element", "matrix"}, optional
+        See :func:`diff_arrays`.
 
     Returns
     -------
@@ -128,7 +139,7 @@ def diff_systems_files(a, b, rtol: float = 1e-9, atol: float = 0.0,
                 out.append(msg)
         for letter in "ABCD":
             msg = diff_arrays(getattr(sa, letter), getattr(sb, letter), f"{w}: {letter}",
-                              rtol, atol)
+                              rtol, atol, relative_to)
             if msg:
                 out.append(msg)
         if metadata:
@@ -146,7 +157,7 @@ def diff_systems_files(a, b, rtol: float = 1e-9, atol: float = 0.0,
         w = f"matrix {n}"
         if ma.title != mb.title:
             out.append(f"{w}: title {ma.title!r} vs {mb.title!r}")
-        msg = diff_arrays(ma.values, mb.values, w, rtol, atol)
+        msg = diff_arrays(ma.values, mb.values, w, rtol, atol, relative_to)
         if msg:
             out.append(msg)
         if metadata:

@@ -113,3 +113,15 @@ def test_each_matrix_named(letter):
     getattr(b.system("Plant"), letter)[0, 0] += 1.0
     d = diff_systems_files(a, b)
     assert len(d) == 1 and d[0].startswith(f"system 'Plant': {letter}: ")
+
+
+def test_relative_to_matrix_tolerates_rounding_noise_on_zero_elements():
+    import numpy as np
+    from flixpy.diff import diff_arrays
+    b = np.array([[1.0, 0.0], [2.0, 1e-18]])
+    a = b + np.array([[0.0, 3e-17], [0.0, 2e-18]])     # noise far below 1e-9 * max|B|
+    assert diff_arrays(a, b, "M", rtol=1e-9) is not None            # element-wise: fails
+    assert diff_arrays(a, b, "M", rtol=1e-9, relative_to="matrix") is None
+    a2 = b.copy(); a2[0, 0] += 3e-9                                  # a real change still fails
+    msg = diff_arrays(a2, b, "M", rtol=1e-9, relative_to="matrix")
+    assert msg is not None and "relative to max|B|" in msg and "(1,1)" in msg
