@@ -506,8 +506,21 @@ def _root(fun, a, b, fa):
     if fb == 0:
         return b
     fa2 = fun(a)
-    if fa2 * fb > 0:                    # should not happen; keep the better end
-        return a if abs(fa2) < abs(fb) else b
+    if fa2 * fb > 0:
+        # The grid evaluation saw a sign change that the point evaluation does
+        # not (|L| within rounding of 1 at both ends: a near-tangent double
+        # crossing).  Look for a genuine bracket inside; failing that, return
+        # the point of the interval closest to a crossing.
+        xs = np.linspace(a, b, 65)
+        fs = [fun(t) for t in xs]
+        for i in range(64):
+            if fs[i] == 0:
+                return float(xs[i])
+            if fs[i] * fs[i + 1] < 0:
+                return brentq(fun, xs[i], xs[i + 1], xtol=1e-14, rtol=4 * _EPS, maxiter=200)
+        r = minimize_scalar(lambda t: abs(fun(t)), bounds=(a, b), method="bounded",
+                            options={"xatol": 1e-14})
+        return float(r.x)
     return brentq(fun, a, b, xtol=1e-14, rtol=4 * _EPS, maxiter=200)
 
 
