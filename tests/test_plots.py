@@ -73,8 +73,15 @@ def test_nichols_marks_margins(tmp_path):
     assert any(abs(ln.get_ydata()[0]) < 1e-9 and
                abs(((ln.get_xdata()[0] - g.phase_deg) + 180) % 360 - 180) < 1e-6
                for ln in pm_marks)
-    texts = [t.get_text() for t in fig.axes[0].texts]
-    assert any(t.startswith("PM") for t in texts)
+    # the summary margins are written in the legend, one entry per curve
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    pitch = next(t for t in legend if t.startswith("pitch"))
+    assert f"PM {m.pm_deg:.0f}°" in pitch
+    # every drawn phase lies in the [-360, 0) window around the critical point
+    for ln in lines(fig.axes[0], "curve"):
+        x = np.asarray(ln.get_xdata(), dtype=float)
+        x = x[np.isfinite(x)]
+        assert x.min() >= -360.0 and x.max() < 0.0
 
 
 def test_nichols_phase_branch():

@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import FlixpyError
 
 __all__ = ["bode_plot", "nichols_plot", "time_plot", "save_figure", "FORMATS",
-           "nichols_phase", "magnitude_db"]
+           "nichols_phase", "magnitude_db", "wrap_phase"]
 
 #: File extensions accepted by :func:`save_figure` and the matplotlib format.
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
@@ -185,13 +185,39 @@ def _phase_ticks(ax):
             ax.axhline(y, color="r", linewidth=0.6, linestyle="--", gid="reference")
 
 
+def wrap_phase(deg, low: float = -360.0):
+    """Phases in degrees wrapped into ``[low, low + 360)``."""
+    return (np.asarray(deg, dtype=float) - low) % 360.0 + low
+
+
+def _break_wraps(ph, db):
+    """Insert NaN where the wrapped phase jumps, so a line is not drawn across."""
+    jump = np.flatnonzero(np.abs(np.diff(ph)) > 180.0)
+    if jump.size == 0:
+        return ph, db
+    return np.insert(ph, jump + 1, np.nan), np.insert(db, jump + 1, np.nan)
+
+
+def _summary(m) -> str:
+    parts = []
+    if getattr(m, "gm_high_db", None) is not None:
+        parts.append(f"GM {m.gm_high_db:+.1f} dB")
+    if getattr(m, "gm_low_db", None) is not None:
+        parts.append(f"GM {m.gm_low_db:+.1f} dB")
+    if getattr(m, "pm_deg", None) is not None:
+        parts.append(f"PM {m.pm_deg:.0f}°")
+    return f" ({', '.join(parts)})" if parts else ""
+
+
 def nichols_plot(curves, path=None, title: str | None = None, margins=None):
     """Nichols chart: gain (dB) against phase (deg) of loop transfers.
 
-    The critical points (-180 deg + k 360 deg, 0 dB) inside the plotted phase
-    range are marked with red crosses.  With ``margins`` the gain crossovers
-    (phase margins, circles on 0 dB) and phase crossovers (gain margins,
-    squares on -180 deg) are marked and annotated.
+    Phases are wrapped into [-360, 0) deg, the window around the critical
+    point (-180 deg, 0 dB) of a negative-feedback loop, which is marked with a
+    red cross; a curve is broken where its phase wraps.  With ``margins`` the
+    gain crossovers (phase margins: circles on 0 dB) and phase crossovers
+    (gain margins: squares on -180 deg) are marked and the summary margins
+    are written in the legend.  The gain axis shows at most +-60 dB.
 
     Parameters
     ----------
@@ -213,37 +239,28 @@ def nichols_plot(curves, path=None, title: str | None = None, margins=None):
         raise FlixpyError("no curves to plot")
     fig = _figure(8.0, 6.5)
     ax = fig.subplots()
-    phmin, phmax = math.inf, -math.inf
-    for ci, (label, w, h) in enumerate(curves):
+    for label, w, h in curves:
         db = magnitude_db(h)
-        ph = nichols_phase(h)
-        (ln,) = ax.plot(ph, db, label=label, linewidth=1.0, gid="curve")
-        fin = np.isfinite(db)
-        if fin.any():
-            phmin, phmax = min(phmin, ph[fin].min()), max(phmax, ph[fin].max())
+        ph, dbb = _break_wraps(wrap_phase(nichols_phase(h)), db)
         m = (margins or {}).get(label)
+        (ln,) = ax.plot(ph, dbb, label=label + (_summary(m) if m is not None else ""),
+                        linewidth=1.0, gid="curve")
         if m is not None:
-            for x, y, text, kind, summary in _margin_points(m, w, ph):
-                ax.plot([x], [y], marker="o" if kind == "pm" else "s", markersize=5,
-                        markerfacecolor="none", color=ln.get_color(), gid="margin")
-                if summary:
-                    ax.annotate(text, (x, y), textcoords="offset points",
-                                xytext=(4, 4 + 9 * (ci % 4)), fontsize=7, color=ln.get_color())
-    if not math.isfinite(phmin):
-        phmin, phmax = -360.0, 0.0
-    lo = min(phmin, -180.0)
-    hi = max(phmax, -180.0)
-    k0, k1 = int(math.ceil((lo + 180.0) / 360.0)), int(math.floor((hi + 180.0) / 360.0))
-    crit = [-180.0 + 360.0 * k for k in range(k0, k1 + 1)]
-    ax.plot(crit, [0.0] * len(crit), linestyle="none", marker="+", markersize=12,
-            markeredgewidth=2, color="r", gid="critical",
-            label="critical point (-180°, 0 dB)")
+            for x, y, _text, kind, _summary_flag in _margin_points(m, w, nichols_phase(h)):
+                ax.plot([float(wrap_phase(x))], [y], marker="o" if kind == "pm" else "s",
+                        markersize=5, markerfacecolor="none", color=ln.get_color(), gid="margin")
+    ax.plot([-180.0], [0.0], linestyle="none", marker="+", markersize=14,
+            markeredgewidth=2, color="r", gid="critical", label="critical point (-180°, 0 dB)")
     ax.axhline(0.0, color="k", linewidth=0.5, gid="reference")
+    ax.axvline(-180.0, color="r", linewidth=0.4, linestyle="--", gid="reference")
+    ax.set_xlim(-360.0, 0.0)
+    ax.set_xticks(np.arange(-360.0, 1.0, 45.0))
+    # the region that decides stability: +-60 dB around the critical point
+    finite = np.concatenate([magnitude_db(h)[np.isfinite(magnitude_db(h))] for _, _, h in curves])
+    if finite.size:
+        ax.set_ylim(max(-60.0, finite.min() - 5.0), min(60.0, finite.max() + 5.0))
     ax.set_xlabel("Phase (deg)")
     ax.set_ylabel("Gain (dB)")
-    span = hi - lo
-    step = 45 if span <= 720 else 90 if span <= 1440 else 180
-    ax.set_xticks(np.arange(step * math.floor(lo / step), step * math.ceil(hi / step) + 1, step))
     ax.grid(True, linewidth=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title or "Nichols chart")
