@@ -326,7 +326,7 @@ def sim_cmd(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, met
     CSV columns: time_s, then one column per output; without --out the CSV
     goes to stdout, with --out a peak/final summary is printed.
     """
-    from .analysis.sim import input_history, is_angle_label, select, simulate, stability, time_grid
+    from .analysis.sim import input_history, is_angle_label, label_in_degrees, select, simulate, stability, time_grid
 
     sys_ = _load_system(systems, title)
     for p, allowed, what in ((out, (".csv", ".h5"), "simulation"),
@@ -367,7 +367,7 @@ def sim_cmd(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, met
         lab = sys_.outputs[i]
         if deg_out and is_angle_label(lab):
             y[:, c] *= DEG
-            lab += " [deg]"
+            lab = label_in_degrees(lab)
         labels.append(lab)
     if out is None:
         _sim_csv(sys.stdout, t, y, labels)

@@ -142,7 +142,7 @@ def test_sim_gust_pulse_stdout_h5_plot(capsys, models, tmp_path):
                             "--dt", 0.1, "--outputs", "Pitch Attitude", "--deg-out")
     assert code == 0, err
     head, data = read_csv(so)
-    assert head == ["time_s", "Pitch Attitude (thet) (radians) [deg]"]
+    assert head == ["time_s", "Pitch Attitude (thet) (deg)"]
     _, cl = three_axis_models()
     t = np.arange(121) * 0.1
     u = np.zeros((t.size, 4))

@@ -57,7 +57,13 @@ SPLIT_BOUND = 1.0e3
 VECTOR_CLUSTER = 24
 MAX_CLUSTER = 48
 #: Target number of complex elements of one chunk of work (memory bound).
-CHUNK_ELEMENTS = 2_000_000
+CHUNK_ELEMENTS = 40_000
+#: Laurent series of a cluster: used when radius < LAURENT_RATIO * distance
+#: to the grid, with at most LAURENT_MAX_TERMS terms, truncated when the
+#: bound of every further computed term is below LAURENT_TOL * largest term.
+LAURENT_RATIO = 0.25
+LAURENT_MAX_TERMS = 48
+LAURENT_TOL = 1e-18
 
 _EPS = np.finfo(float).eps
 
@@ -131,8 +137,9 @@ def _check_omega(omega) -> np.ndarray:
 class FrequencyEvaluator:
     """Precomputed frequency-response evaluator of one state-space model.
 
-    The Schur form and block diagonalization are computed once; each call
-    then costs O(n p m) per frequency.
+    The balancing, Schur form, block diagonalization and the modal
+    (partial-fraction) data are computed once; each call then costs
+    O(n p m) per frequency, essentially one matrix product.
 
     Parameters
     ----------
@@ -160,22 +167,29 @@ class FrequencyEvaluator:
                               f"C {np.shape(C)}, D {D.shape}") from None
         self.A, self.B, self.C, self.D = A, B, C, D
         self.n, self.m, self.p = n, B.shape[1], C.shape[0]
-        self.normA = float(np.linalg.norm(A, 1)) if n else 0.0
         self.info = FreqInfo()
         if n == 0:
+            self.normA = 0.0
             self.info.method = "static"
             self.poles = np.zeros(0, complex)
             return
-        T, Q = scipy.linalg.schur(A, output="real")
+        # exact similarity: permutation and powers-of-two scaling (LAPACK dgebal)
+        Ab, Tb = scipy.linalg.matrix_balance(A, permute=True, scale=True)
+        Tinv = Tb.T.copy()
+        nz = Tinv != 0.0
+        Tinv[nz] = 1.0 / Tinv[nz]
+        self._Ab, self._Bb, self._Cb = Ab, Tinv @ B, C @ Tb
+        self.normA = float(np.linalg.norm(Ab, 1))
+        T, Q = scipy.linalg.schur(Ab, output="real")
         self._T_schur, self._Q_schur = T, Q
-        self._B_schur = Q.T @ B
-        self._C_schur = C @ Q
-        self._blocks = self._block_diagonalize(T.copy(), self._B_schur.copy(),
-                                               self._C_schur.copy())
-        self.poles = np.concatenate([np.linalg.eigvals(Tk) for Tk, _, _ in self._blocks])
+        self._B_schur = Q.T @ self._Bb
+        self._C_schur = self._Cb @ Q
+        blocks = self._block_diagonalize(T.copy(), self._B_schur.copy(),
+                                         self._C_schur.copy())
+        self.poles = np.concatenate([np.linalg.eigvals(Tk) for Tk, _, _ in blocks])
         self.info.method = "block-diagonal"
-        self.info.clusters = [blk[0].shape[0] for blk in self._blocks]
-        self._prepare(self._blocks)
+        self.info.clusters = [blk[0].shape[0] for blk in blocks]
+        self._prepare(blocks)
 
     # ------------------------------------------------------------------
     # set-up
@@ -236,11 +250,19 @@ class FrequencyEvaluator:
         return blocks
 
     def _prepare(self, blocks):
-        """Residues of the 1x1 and 2x2 clusters; complex form of larger ones."""
+        """Modal data: residues of the simple poles, Laurent data of clusters.
+
+        * 1x1 blocks: real pole ``l`` and residue ``W = c b^T``;
+        * 2x2 blocks (a complex pair): ``(N0 + s N1) / (s^2 + d1 s + d0)``;
+        * larger blocks: complex Schur form of the block, split once more
+          (complex Bavely-Stewart, e.g. the ``l`` copies from the
+          ``conj(l)`` copies of a repeated pair) into clusters, each kept
+          as a small triangular matrix (see :class:`_Cluster`).
+        """
         p, m = self.p, self.m
         real_l, real_W = [], []
         d0, d1, N0, N1 = [], [], [], []
-        self._big = []
+        clusters = []
         for Tk, Bk, Ck in blocks:
             k = Tk.shape[0]
             if k == 1:
@@ -254,14 +276,18 @@ class FrequencyEvaluator:
                 N0.append((Ck @ np.array([[-d, b], [c, -a]]) @ Bk).ravel())
             else:
                 Tc, Z = scipy.linalg.rsf2csf(Tk, np.eye(k))
-                self._big.append((np.triu(Tc), Z.conj().T @ Bk, Ck @ Z))
+                Tc = np.triu(Tc)
+                for Ts, Bs, Cs in _split_complex(Tc, Z.conj().T @ Bk, Ck @ Z):
+                    clusters.append(_Cluster(Ts, Bs, Cs))
         pm = p * m
         self._real_l = np.array(real_l, dtype=float)
         self._real_W = np.array(real_W, dtype=float).reshape(-1, pm)
+        self._real_l2 = self._real_l ** 2
         self._d0 = np.array(d0, dtype=float)
         self._d1 = np.array(d1, dtype=float)
-        self._N0 = np.array(N0, dtype=float).reshape(-1, pm)
-        self._N1 = np.array(N1, dtype=float).reshape(-1, pm)
+        self._N01 = np.hstack([np.array(N0, dtype=float).reshape(-1, pm),
+                               np.array(N1, dtype=float).reshape(-1, pm)])
+        self._clusters = clusters
 
     # ------------------------------------------------------------------
     # evaluation
@@ -312,11 +338,11 @@ class FrequencyEvaluator:
 
     def _check_poles(self, w):
         """Raise when a frequency coincides with a pole to working precision."""
-        s = 1j * w
         lam = self.poles
         near = lam[np.abs(lam.real) <= 8 * _EPS * max(self.normA, 1e-300)]
         if near.size == 0:
             return
+        s = 1j * w
         scale = 8 * _EPS * np.maximum(np.abs(w)[:, None], self.normA)
         hit = np.abs(s[:, None] - near[None, :]) <= scale
         if hit.any():
@@ -327,45 +353,86 @@ class FrequencyEvaluator:
                 "the response is infinite there")
 
     def _evaluate(self, w):
-        """Block-diagonal evaluation, chunked over the frequencies."""
+        """Modal evaluation, chunked over the frequencies.
+
+        Per chunk: the real simple poles and the complex pairs in real
+        arithmetic (a few element-wise passes over a (chunk x poles) array
+        and real matrix products with the residues), the clusters whose
+        Laurent series converges on the whole grid as one complex matrix
+        product of the powers ``1/(jw - mu)^(j+1)`` with the moments
+        ``C N^j B``, the remaining clusters by vectorized back substitution.
+        """
         N, p, m = w.size, self.p, self.m
         pm = p * m
-        Gr = np.empty((N, pm))
-        Gi = np.zeros((N, pm))
-        Gr[:] = self.D.ravel()
-        lam, W = self._real_l, self._real_W
-        d0, d1, N0, N1 = self._d0, self._d1, self._N0, self._N1
-        N01 = np.hstack([N0, N1])
-        width = max(lam.size + d0.size, 1)
-        chunk = max(128, min(N, 65536 // width))
+        G = np.empty((N, pm), dtype=complex)
+        laurent, tri = self._plan(w)
+        width = self._real_l.size + 2 * self._d0.size + laurent[2]
+        chunk = int(max(64, min(N, CHUNK_ELEMENTS // max(width, 1))))
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             for start in range(0, N, chunk):
-                wc = w[start:start + chunk]
-                wcol = wc[:, None]
-                gr = Gr[start:start + chunk]
-                gi = Gi[start:start + chunk]
-                if lam.size:
-                    # sum W / (jw - l) = sum W (-l - jw) / (l^2 + w^2)
-                    q = 1.0 / (lam * lam + wcol * wcol)
-                    gr += (q * -lam) @ W
-                    gi -= wcol * (q @ W)
-                if d0.size:
-                    # (N0 + jw N1) / ((d0 - w^2) + j d1 w)
-                    re = d0 - wcol * wcol
-                    im = d1 * wcol
-                    q = 1.0 / (re * re + im * im)
-                    re *= q                       # Re 1/den
-                    im *= q                       # -Im 1/den
-                    P = re @ N01
-                    R = im @ N01
-                    gr += P[:, :pm]
-                    gr += wcol * R[:, pm:]
-                    gi += wcol * P[:, pm:]
-                    gi -= R[:, :pm]
-        G = Gr + 1j * Gi
+                stop = min(N, start + chunk)
+                G[start:stop] = self._chunk(w[start:stop], laurent)
         G = G.reshape(N, p, m)
-        for Tk, Bk, Ck in self._big:
-            self._add_triangular(G, Tk, Bk, Ck, w)
+        for cl in tri:
+            cl.add_triangular(G, w)
+        return G
+
+    def _plan(self, w):
+        """Which clusters are summed by their Laurent series on this grid."""
+        mus, Js, Ms, tri = [], [], [], []
+        for cl in self._clusters:
+            J = cl.laurent_terms(w)
+            if J is None:
+                tri.append(cl)
+            else:
+                mus.append(cl.mu)
+                Js.append(J)
+                Ms.append(cl.moments[:J])
+        if not mus:
+            return (np.zeros(0, complex), 0, 0, None), tri
+        Jmax = max(Js)
+        M = np.zeros((len(mus), Jmax, self.p * self.m), dtype=complex)
+        for i, Mi in enumerate(Ms):
+            M[i, :Mi.shape[0]] = Mi
+        return (np.array(mus), Jmax, len(mus) * Jmax, M.reshape(-1, self.p * self.m)), tri
+
+    def _chunk(self, wc, laurent):
+        """Response of the simple poles and Laurent clusters, shape (Nc, p*m)."""
+        pm = self.p * self.m
+        Nc = wc.size
+        col = wc[:, None]
+        x = col * col
+        gr = np.empty((Nc, pm))
+        gr[:] = self.D.ravel()
+        gi = np.zeros((Nc, pm))
+        if self._real_l.size:
+            # sum W / (jw - l) = sum W (-l - jw) / (l^2 + w^2)
+            q = self._real_l2 + x
+            np.reciprocal(q, out=q)
+            gi -= col * (q @ self._real_W)
+            q *= self._real_l
+            gr -= q @ self._real_W
+        if self._d0.size:
+            # (N0 + jw N1) / ((d0 - w^2) + j d1 w)
+            re = self._d0 - x
+            im = self._d1 * col
+            den = re * re
+            den += im * im
+            np.reciprocal(den, out=den)
+            re *= den                       # Re 1/den
+            im *= den                       # -Im 1/den
+            P = re @ self._N01
+            R = im @ self._N01
+            gr += P[:, :pm]
+            gr += col * R[:, pm:]
+            gi += col * P[:, pm:]
+            gi -= R[:, :pm]
+        G = gr + 1j * gi
+        mus, J, width, M = laurent
+        if width:
+            z = 1.0 / (1j * col - mus)                        # (Nc, clusters)
+            Z = np.cumprod(np.broadcast_to(z[:, :, None], (Nc, mus.size, J)), axis=2)
+            G += Z.reshape(Nc, width) @ M
         return G
 
     def _evaluate_schur(self, w):
@@ -373,33 +440,9 @@ class FrequencyEvaluator:
         T, Z = scipy.linalg.rsf2csf(self._T_schur, np.eye(self.n))
         G = np.empty((w.size, self.p, self.m), dtype=complex)
         G[:] = self.D
-        self._add_triangular(G, np.triu(T), Z.conj().T @ self._B_schur,
-                             self._C_schur @ Z, w)
+        _add_triangular(G, np.triu(T), Z.conj().T @ self._B_schur,
+                        self._C_schur @ Z, w)
         return G
-
-    @staticmethod
-    def _add_triangular(G, Tk, Bk, Ck, w):
-        """G += Ck (jwI - Tk)^-1 Bk for upper triangular complex Tk."""
-        k, m = Bk.shape
-        p = Ck.shape[0]
-        s_all = 1j * w
-        if k <= VECTOR_CLUSTER:
-            chunk = max(128, 65536 // (k * m))
-            for start in range(0, w.size, chunk):
-                s = s_all[start:start + chunk]
-                X = _triangular_resolvent(Tk, Bk, s)          # (k, Nc, m)
-                G[start:start + chunk] += np.einsum("pk,knm->npm", Ck, X)
-            return
-        M = np.empty((k, k), dtype=complex, order="F")
-        negT = -Tk
-        diag = np.arange(k)
-        for idx, sv in enumerate(s_all):
-            M[:] = negT
-            M[diag, diag] += sv
-            X, info = lapack.ztrtrs(M, Bk)
-            if info != 0:
-                X = np.full((k, m), np.inf, dtype=complex)
-            G[idx] += Ck @ X
 
     def _accuracy(self, w, G, npoints: int = 8):
         """Compare G with a dense solve at a few well-chosen points."""
@@ -417,16 +460,17 @@ class FrequencyEvaluator:
             for lam in light[:2]:
                 pick.add(int(np.argmin(np.abs(w - lam.imag))))
         worst_ratio, err, tol_worst = -1.0, 0.0, 1e-10
+        A, B, C = self._Ab, self._Bb, self._Cb           # exact similarity of A, B, C
         I = np.eye(self.n)
-        normB = np.linalg.norm(self.B) or 1.0
-        normC = np.linalg.norm(self.C)
+        normB = np.linalg.norm(B) or 1.0
+        normC = np.linalg.norm(C)
         for i in sorted(pick):
-            M = 1j * w[i] * I - self.A
+            M = 1j * w[i] * I - A
             try:
-                X = np.linalg.solve(M, self.B)
+                X = np.linalg.solve(M, B)
             except np.linalg.LinAlgError:
                 continue
-            Gd = self.C @ X + self.D
+            Gd = C @ X + self.D
             ref = np.linalg.norm(Gd)
             if not np.isfinite(ref) or ref == 0.0:
                 continue
@@ -439,6 +483,131 @@ class FrequencyEvaluator:
             if e / tol > worst_ratio:
                 worst_ratio, err, tol_worst = e / tol, e, tol
         return err, tol_worst, len(pick)
+
+
+class _Cluster:
+    """A cluster of close or defective eigenvalues: ``C (sI - T)^-1 B``.
+
+    ``T`` is complex upper triangular with eigenvalues near the centre
+    ``mu``.  With ``N = T - mu I`` the response is the Laurent series
+
+        C (sI - T)^-1 B = sum_j  C N^j B / (s - mu)^(j+1),
+
+    finite for a Jordan block (``N`` nilpotent: rigid-body double
+    integrators) and fast converging for a cluster much smaller than its
+    distance to the imaginary axis (repeated actuator eigenvalues).  Where
+    it does not converge fast enough on the grid, back substitution on
+    ``(sI - T)`` is used instead.
+    """
+
+    def __init__(self, T, B, C):
+        self.T, self.B, self.C = T, B, C
+        k = T.shape[0]
+        self.k = k
+        d = np.diag(T)
+        self.mu = complex(np.mean(d))
+        self.radius = float(np.max(np.abs(d - self.mu)))
+        Nmat = T - self.mu * np.eye(k)
+        P = B.astype(complex)
+        moments, bounds = [], []
+        normC = np.linalg.norm(C)
+        for _ in range(LAURENT_MAX_TERMS + 1):
+            moments.append((C @ P).ravel())
+            bounds.append(normC * np.linalg.norm(P))
+            P = Nmat @ P
+        self.moments = np.array(moments)
+        self.bounds = np.array(bounds)           # |C| |N^j B| >= |C N^j B|
+        self._cache = {}
+
+    def laurent_terms(self, w):
+        """Number of Laurent terms needed on grid ``w``, or None."""
+        dist = float(np.min(np.abs(1j * w - self.mu)))
+        if dist <= 0.0 or self.radius >= LAURENT_RATIO * dist:
+            return None
+        key = dist
+        if key in self._cache:
+            return self._cache[key]
+        j = np.arange(self.bounds.size)
+        with np.errstate(over="ignore", divide="ignore", under="ignore"):
+            t = self.bounds * np.exp(-(j + 1) * np.log(dist))
+        lead = np.max(t)
+        J = None
+        if np.isfinite(lead) and lead > 0:
+            small = t <= LAURENT_TOL * lead
+            # first J from which every remaining computed term is negligible
+            # and the terms decrease geometrically (ratio <= LAURENT_RATIO)
+            for J0 in range(self.k, self.bounds.size - 2):
+                if small[J0:].all():
+                    J = J0
+                    break
+        elif lead == 0:
+            J = 1
+        self._cache[key] = J
+        return J
+
+    def add_triangular(self, G, w):
+        _add_triangular(G, self.T, self.B, self.C, w)
+
+
+def _split_complex(T, B, C):
+    """Bavely-Stewart block diagonalization of a complex triangular matrix."""
+    n = T.shape[0]
+    T, B, C = T.copy(), B.astype(complex), C.astype(complex)
+    out = []
+    i = 0
+    while i < n:
+        j = i + 1
+        while j < n:
+            X, scale, info = lapack.ztrsyl(T[i:j, i:j], T[j:, j:], -T[i:j, j:], isgn=-1)
+            ok = info >= 0 and scale > 0
+            if ok:
+                X = X / scale
+                xmax = np.max(np.abs(X)) if X.size else 0.0
+                ok = bool(np.isfinite(xmax) and xmax <= SPLIT_BOUND)
+            if ok:
+                B[i:j] -= X @ B[j:]
+                C[:, j:] += C[:, i:j] @ X
+                T[i:j, j:] = 0.0
+                break
+            mine = np.diag(T)[i:j]
+            rest = np.diag(T)[j:]
+            k = int(np.argmin(np.min(np.abs(rest[:, None] - mine[None, :]), axis=1)))
+            if k > 0:
+                t22, q, info = lapack.ztrexc(T[j:, j:], np.eye(n - j, dtype=complex), k + 1, 1)
+                if info != 0:
+                    j = n
+                    break
+                T[j:, j:] = np.triu(t22)
+                T[i:j, j:] = T[i:j, j:] @ q
+                B[j:] = q.conj().T @ B[j:]
+                C[:, j:] = C[:, j:] @ q
+            j += 1
+        out.append((T[i:j, i:j].copy(), B[i:j].copy(), C[:, i:j].copy()))
+        i = j
+    return out
+
+
+def _add_triangular(G, Tk, Bk, Ck, w):
+    """G += Ck (jwI - Tk)^-1 Bk for upper triangular complex Tk."""
+    k, m = Bk.shape
+    s_all = 1j * w
+    if k <= VECTOR_CLUSTER:
+        chunk = max(128, 65536 // (k * m))
+        for start in range(0, w.size, chunk):
+            s = s_all[start:start + chunk]
+            X = _triangular_resolvent(Tk, Bk, s)          # (k, Nc, m)
+            G[start:start + chunk] += np.einsum("pk,knm->npm", Ck, X)
+        return
+    M = np.empty((k, k), dtype=complex, order="F")
+    negT = -Tk
+    diag = np.arange(k)
+    for idx, sv in enumerate(s_all):
+        M[:] = negT
+        M[diag, diag] += sv
+        X, info = lapack.ztrtrs(M, Bk)
+        if info != 0:
+            X = np.full((k, m), np.inf, dtype=complex)
+        G[idx] += Ck @ X
 
 
 def _bsize(T, i):

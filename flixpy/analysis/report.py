@@ -34,7 +34,7 @@ from ..errors import FlixpyError
 from ..model import System
 from ..systems_file import load
 from . import plots
-from .sim import is_angle_label, modes, pulse, simulate, stability, step, time_grid
+from .sim import is_angle_label, label_in_degrees, modes, pulse, simulate, stability, step, time_grid
 
 __all__ = ["write_report", "find_conditions", "Condition", "loop_response", "loop_name",
            "analyze_condition", "ReportOptions"]
@@ -202,7 +202,7 @@ def _response(system: System, u, t, groups, scale_angles=True):
         for i in g:
             lab = system.outputs[i]
             v = y[:, i] * (DEG if scale_angles and is_angle_label(lab) else 1.0)
-            name = f"{i + 1}: {lab}" + (" [deg]" if scale_angles and is_angle_label(lab) else "")
+            name = f"{i + 1}: " + (label_in_degrees(lab) if scale_angles and is_angle_label(lab) else lab)
             series[name] = v
             names.append(name)
         panels.append(names)

@@ -314,6 +314,12 @@ def is_angle_label(label: str) -> bool:
     return bool(_ANGLE_UNIT.search(label))
 
 
+def label_in_degrees(label: str) -> str:
+    """The label of a signal converted from radians to degrees:
+    ``Pitch Attitude (thet) (radians)`` -> ``Pitch Attitude (thet) (deg)``."""
+    return _ANGLE_UNIT.sub("deg", label)
+
+
 def input_history(system: System, t, steps=(), pulses=()) -> np.ndarray:
     """Input history (len(t), m) from steps and pulses, summed per input.
 
