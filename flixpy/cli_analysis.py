@@ -10,7 +10,6 @@ Results go to stdout, progress to stderr; bad requests raise
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 import sys

@@ -33,7 +33,8 @@ from .inp import InputFile, normalize_title, parse_file
 from .model import Matrix, System
 from .systems_file import SystemsFile, load, save
 
-__all__ = ["run_file", "run_paths", "systems_paths", "RunResult", "input_files"]
+__all__ = ["run_file", "run_paths", "systems_paths", "previous_systems", "plan_steps",
+           "retained_store", "Executor", "RunResult", "input_files"]
 
 
 def _stderr(msg: str) -> None:
@@ -77,12 +78,31 @@ def input_files(paths) -> list[Path]:
     return out
 
 
-class _Run:
-    def __init__(self, inp: InputFile, store: SystemsFile, out_dir: Path, log: Callable[[str], None]):
+class Executor:
+    """Runs datasets of one input file against a systems store.
+
+    Parameters
+    ----------
+    inp : InputFile
+    store : SystemsFile
+        Read and updated by every step.
+    out_dir : Path
+        Where the queued Matlab conversions will be written.
+    log : callable
+        Progress messages.
+    replacements : dict, optional
+        ``{(kind, title): dataset}``: datasets used in place of the file's
+        own ones wherever they are run or referred to (a parameter sweep
+        replaces the flight vehicle, and the mixing logic then sees it too).
+    """
+
+    def __init__(self, inp: InputFile, store: SystemsFile, out_dir: Path,
+                 log: Callable[[str], None], replacements: dict | None = None):
         self.inp = inp
         self.store = store
         self.out_dir = out_dir
         self.log = log
+        self.replacements = dict(replacements or {})
         self.exports: list[ds.MatlabConversion] = []
 
     # -- lookups that report where the reference was written ------------------
@@ -99,7 +119,7 @@ class _Run:
             raise exc.located(file=d.file, line=ref.line, kind=d.KIND, title=d.title) from None
 
     def dataset(self, cls, ref: ds.Ref, d: ds.Dataset):
-        found = self.inp.find(cls, ref.text)
+        found = self.replacements.get((cls.KIND, normalize_title(ref.text))) or self.inp.find(cls, ref.text)
         if found is None:
             known = self.inp.titles(cls.KIND)
             hint = f" (known: {', '.join(known)})" if known else " (the file has none)"
@@ -109,6 +129,8 @@ class _Run:
 
     # -- one dataset ------------------------------------------------------------
     def execute(self, d: ds.Dataset) -> str:
+        """Run one dataset (or its replacement); return a one-line summary."""
+        d = self.replacements.get((d.KIND, d.title), d)
         source = f"{self.inp.name}: {d.KIND} '{d.title}'"
         try:
             made = self._dispatch(d)
@@ -178,8 +200,12 @@ class _Run:
         self.log(f"    {gain.name} = [{with_rows}]")
 
 
-def _steps(inp: InputFile, dataset: str | None):
-    """(batch or None, list of (dataset, batch line or None))."""
+def plan_steps(inp: InputFile, dataset: str | None = None):
+    """What a run executes: (the batch or None, list of (dataset, batch line or None)).
+
+    The first batch of the file; or the dataset titled ``dataset`` (a batch
+    title gives that batch); or, with no batch, every dataset in file order.
+    """
     if dataset is not None:
         title = normalize_title(dataset)
         hits = [d for d in inp.datasets if d.title == title]
@@ -216,6 +242,28 @@ def _batch_steps(inp: InputFile, batch: ds.Batch):
     return steps
 
 
+def retained_store(inp: InputFile, batch: ds.Batch, previous: Path | None,
+                   target_name: str) -> SystemsFile:
+    """A fresh store holding only the batch's ``Retain Matrix`` matrices,
+    taken from the previous systems file ``previous`` (None: there is none)."""
+    old = load(previous) if previous is not None else SystemsFile()
+    store = SystemsFile()
+    for s in batch.retained:
+        try:
+            store.put_matrix(old.matrix_by_title(s.title))
+        except FlixpyError:
+            where = previous.name if previous else f"{target_name} (it does not exist yet)"
+            raise FlixpyError(f"Retain Matrix : {s.title}: no matrix with this title in {where}; "
+                              "write it there in the text form (see docs/formats.md)",
+                              file=inp.name, line=s.line, kind=batch.KIND, title=batch.title) from None
+    return store
+
+
+def previous_systems(path: Path) -> Path | None:
+    """The existing systems file of an input file: the newer of ``.h5`` and ``.Qdr``."""
+    return _existing(*systems_paths(path))
+
+
 def run_file(path, *, dataset: str | None = None, systems: str | Path | None = None,
              out_dir: str | Path | None = None, log: Callable[[str], None] = _stderr) -> RunResult:
     """Run one input file; see the module docstring.
@@ -241,23 +289,14 @@ def run_file(path, *, dataset: str | None = None, systems: str | Path | None = N
     else:
         targets = list(systems_paths(path))
         previous = _existing(*targets)
-    old = load(previous) if previous is not None else SystemsFile()
-    batch, steps = _steps(inp, dataset)
+    batch, steps = plan_steps(inp, dataset)
 
     if batch is not None:
-        store = SystemsFile()
-        for s in batch.retained:
-            try:
-                store.put_matrix(old.matrix_by_title(s.title))
-            except FlixpyError:
-                where = previous.name if previous else f"{targets[-1].name} (it does not exist yet)"
-                raise FlixpyError(f"Retain Matrix : {s.title}: no matrix with this title in {where}; "
-                                  "write it there in the text form (see docs/formats.md)",
-                                  file=inp.name, line=s.line, kind=batch.KIND, title=batch.title) from None
+        store = retained_store(inp, batch, previous, targets[-1].name)
         log(f"{inp.name}: batch '{batch.title}' ({len(steps)} steps, {len(batch.retained)} retained matrices)")
     else:
-        store = old
-    run = _Run(inp, store, Path(out_dir) if out_dir else path.parent, log)
+        store = load(previous) if previous is not None else SystemsFile()
+    run = Executor(inp, store, Path(out_dir) if out_dir else path.parent, log)
     for i, (d, _line) in enumerate(steps, start=1):
         log(f"  [{i}/{len(steps)}] {d.KIND} '{d.title}'")
         what = run.execute(d)

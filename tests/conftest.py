@@ -11,6 +11,11 @@ T20_DIR = EXAMPLES / "System_Design" / "T20"
 T82_DIR = EXAMPLES / "Analysis_Models" / "T82"
 T20_INP = T20_DIR / "Design_T20.Inp"
 T82_INP = T82_DIR / "Space_Plane_T82.Inp"
+# The reconstructions of the seed's two printed files, pinned for the parser
+# tests (the example files above evolve with the example).
+PINNED = Path(__file__).resolve().parent / "data" / "vehicle"
+T20_SEED = PINNED / "Design_T20.Inp"
+T82_SEED = PINNED / "Space_Plane_T82.Inp"
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ import re
 import pytest
 
 from cli_helper import run_cli
-from conftest import T20_INP
+from conftest import T20_SEED as T20_INP
 
 TEXT = T20_INP.read_text()
 
@@ -26,7 +26,7 @@ def failing_run(capsys, tmp_path, text, name="Design_T20.Inp", data=None):
         p.write_bytes(data)
     else:
         p.write_text(text)
-    (tmp_path / "Design_T20.Qdr").write_text((T20_INP.parent / "Design_T20.Qdr").read_text())
+    (tmp_path / "Design_T20.Qdr").write_text((T20_INP.parent / "Design_T20.Qdr").read_text())  # the seed weights
     code, out, err = run_cli(capsys, "run", p)
     assert code == 1, err
     assert "Traceback" not in err and "Traceback" not in out

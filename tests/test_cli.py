@@ -1,11 +1,10 @@
 """The command line: help, results on stdout, logs on stderr, exit codes."""
 
-import numpy as np
 import pytest
 
 import flixpy
 from cli_helper import run_cli
-from conftest import T20_INP, T82_INP
+from conftest import T20_INP, T82_SEED
 
 COMMANDS = ["run", "list", "show", "convert", "export", "diff"]
 
@@ -30,7 +29,7 @@ def test_usage_errors_exit_2(capsys):
 
 
 def test_list(capsys):
-    code, out, err = run_cli(capsys, "list", T82_INP)
+    code, out, err = run_cli(capsys, "list", T82_SEED)
     assert code == 0 and err == ""
     lines = out.splitlines()
     assert len(lines) == 20

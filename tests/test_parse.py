@@ -1,13 +1,12 @@
 """Every dataset kind of the example parses into its typed object, and the
 lexical variations real files contain are tolerated."""
 
-import numpy as np
 import pytest
 
 from flixpy import datasets as ds
 from flixpy.inp import parse_file, parse_text
 
-from conftest import T20_INP, T82_INP
+from conftest import T20_SEED as T20_INP, T82_SEED as T82_INP
 
 
 @pytest.fixture(scope="module")

@@ -1,11 +1,10 @@
 """Batch execution: order, retained matrices, single datasets, several files."""
 
 import numpy as np
-import pytest
 import scipy.linalg
 
 import flixpy
-from flixpy.runner import run_file, run_paths
+from flixpy.runner import run_file
 from flixpy.systems_file import SystemsFile, save
 from flixpy.model import Matrix
 

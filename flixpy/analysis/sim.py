@@ -157,7 +157,7 @@ def simulate(system: System, t, u, x0=None, method: str = "zoh",
     t = np.asarray(t, dtype=float)
     dt = _uniform_step(t)
     N = t.size
-    n, m, p = system.n_states, system.n_inputs, system.n_outputs
+    n, m = system.n_states, system.n_inputs
     u = np.asarray(u, dtype=float)
     if u.ndim == 1 and m == 1 and u.size == N:
         u = u.reshape(N, 1)

@@ -13,9 +13,8 @@ the damping coefficient").
 The batch steps before the replaced dataset do not depend on it; they are
 run once and reused for every evaluation.
 
-Note: this module drives ``flixpy.runner._Run`` and ``flixpy.runner._steps``
-(private names) through a subclass that substitutes datasets; a public
-override hook in the runner would remove that coupling.
+The batch is run with :class:`flixpy.runner.Executor` and its
+``replacements``, the same machinery as ``flixpy run``.
 """
 
 from __future__ import annotations
@@ -29,8 +28,7 @@ from typing import Callable
 from .. import datasets as ds
 from ..errors import FlixpyError
 from ..inp import normalize_title, parse_file
-from ..model import System
-from ..systems_file import SystemsFile, load
+from ..systems_file import SystemsFile
 from .sim import stability
 
 __all__ = ["Rebuilder", "rebuild", "with_slosh_damping", "slosh_damping_boundary",
@@ -70,11 +68,11 @@ class Rebuilder:
 
     def __init__(self, inp_path, target_kind, target_title: str | None = None,
                  until: str | None = None):
-        from ..runner import _existing, _steps, systems_paths
+        from ..runner import plan_steps
 
         self.path = Path(inp_path)
         self.inp = parse_file(self.path)
-        batch, steps = _steps(self.inp, None)
+        batch, steps = plan_steps(self.inp, None)
         steps = [d for d, _line in steps if not isinstance(d, ds.MatlabConversion)]
         hits = [i for i, d in enumerate(steps) if isinstance(d, target_kind)
                 and (target_title is None or d.title == normalize_title(target_title))]
@@ -107,32 +105,19 @@ class Rebuilder:
         self.until = normalize_title(until) if until is not None else None
         self.steps = steps[:end]
         store = SystemsFile()
-        if batch is not None and batch.retained:
-            previous = _existing(*systems_paths(self.path))
-            old = load(previous) if previous is not None else SystemsFile()
-            for s in batch.retained:
-                try:
-                    store.put_matrix(old.matrix_by_title(s.title))
-                except FlixpyError:
-                    raise FlixpyError(f"Retain Matrix : {s.title}: no matrix with this title "
-                                      "beside the input; run the file once first",
-                                      file=self.inp.name, line=s.line) from None
+        if batch is not None:
+            from ..runner import previous_systems, retained_store
+            store = retained_store(self.inp, batch, previous_systems(self.path),
+                                   self.path.with_suffix(".Qdr").name)
         self._prefix = self._run(store, self.steps[:self.index], {})
         self.evaluations = 0
 
     def _run(self, store, steps, replace):
-        from ..runner import _Run
+        from ..runner import Executor
 
-        class _Override(_Run):
-            def dataset(self, cls, ref, d):
-                key = (cls.KIND, normalize_title(ref.text))
-                if key in replace:
-                    return replace[key]
-                return super().dataset(cls, ref, d)
-
-        run = _Override(self.inp, store, self.path.parent, _quiet)
+        run = Executor(self.inp, store, self.path.parent, _quiet, replacements=replace)
         for d in steps:
-            run.execute(replace.get((d.KIND, d.title), d))
+            run.execute(d)
         return store
 
     def build(self, dataset) -> SystemsFile:

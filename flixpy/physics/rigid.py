@@ -98,7 +98,7 @@ def euler_kinematics(phi0: float, theta0: float, rates0) -> tuple[np.ndarray, np
     """
     p0, q0, r0 = np.asarray(rates0, dtype=float)
     cf, sf = np.cos(phi0), np.sin(phi0)
-    ct, tt, st = np.cos(theta0), np.tan(theta0), np.sin(theta0)
+    ct, tt = np.cos(theta0), np.tan(theta0)
     if abs(ct) < 1e-6:
         raise ValueError("Euler-angle kinematics are singular at theta0 = ±90 deg")
     sec = 1.0 / ct

@@ -126,7 +126,6 @@ def close_loops(A, B, C, D, L, Kin, Kout):
 
 
 def _check_loops(DL, L, D):
-    p = DL.shape[0]
     adj = (DL != 0.0).astype(int)
     n_comp, comp = connected_components(adj, directed=True, connection="strong")
     for c in range(n_comp):
