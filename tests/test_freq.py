@@ -10,10 +10,39 @@ from flixpy.analysis.freq import (FrequencyEvaluator, default_grid, freq_respons
                                   system_freq_response)
 
 
-def dense(A, B, C, D, w):
-    """Direct dense solve of (jwI - A) X = B at every point (the reference)."""
+def dense(A, B, C, D, w, iters=3):
+    """Accurate reference: dense LU solve of (jwI - A) X = B at every point,
+    iteratively refined with the residual computed in long double (X kept in
+    long double where the platform has an 80-bit long double), so the
+    reference itself is good to far below 1e-9 even where cond(jwI - A) ~ 1e9
+    (rigid-body double integrators at 1e-3 rad/s)."""
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
     I = np.eye(A.shape[0])
-    return np.array([C @ np.linalg.solve(1j * x * I - A, B) + D for x in w])
+    Al, Bl = A.astype(np.longdouble), B.astype(np.clongdouble)
+    out = []
+    for x in w:
+        lu = scipy.linalg.lu_factor(1j * x * I - A)
+        X = scipy.linalg.lu_solve(lu, B).astype(np.clongdouble)
+        for _ in range(iters):
+            R = Bl - (1j * np.longdouble(x) * X - Al @ X)
+            X = X + scipy.linalg.lu_solve(lu, R.astype(complex)).astype(np.clongdouble)
+        out.append((C.astype(np.longdouble) @ X).astype(complex) + D)
+    return np.array(out)
+
+
+def test_reference_is_accurate():
+    # 1/s^2 exactly, where a plain float64 solve is fine too; and a hidden
+    # double integrator where the long-double refinement must agree with the
+    # closed form of the similar system far better than 1e-9
+    rng = np.random.default_rng(0)
+    Q, _ = np.linalg.qr(rng.standard_normal((4, 4)))
+    A0 = scipy.linalg.block_diag([[0, 1], [0, 0]], [[-1, 3], [-3, -1]])
+    w = np.array([1e-3, 1.0, 1e3])
+    G = dense(Q @ A0 @ Q.T, Q @ np.array([[0], [1], [1], [0]]),
+              np.array([[1, 0, 1, 0]]) @ Q.T, [[0]], w)
+    s = 1j * w
+    exact = 1 / s**2 + (s + 1) / ((s + 1) ** 2 + 9)
+    assert np.max(np.abs(G[:, 0, 0] - exact) / np.abs(exact)) < 1e-8   # Q itself is rounded
 
 
 def relerr(G, Gd):

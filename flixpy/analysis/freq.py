@@ -10,34 +10,37 @@ actuators in parallel), lightly damped (slosh and flex modes) or unstable.
 
 Algorithm (see ``docs/analysis.md``):
 
-1. Complex Schur form ``A = Q T Q^H`` (backward stable, orthogonal).
+0. Balancing (LAPACK ``dgebal``: permutation and powers-of-two scaling, an
+   exact similarity); Flixan models often have |A| ~ 1e7 unbalanced.
+1. Real Schur form ``A = Q T Q^T`` (backward stable, orthogonal).
 2. Block diagonalization in the manner of Bavely and Stewart (1979): the
    Schur form is split, eigenvalue cluster by eigenvalue cluster, by solving
-   the triangular Sylvester equation ``T11 X - X T22 = -T12``.  A split is
-   refused when ``max|X|`` exceeds :data:`SPLIT_BOUND`; the cluster then
-   grows by the nearest remaining eigenvalue (moved next to it with a Schur
-   reordering) and the split is tried again.  Close or defective eigenvalues
-   (Jordan blocks, identical actuators) therefore stay together in one small
-   triangular block and are never diagonalized by an ill-conditioned
-   eigenvector matrix.
-3. Per frequency chunk: 1x1 clusters give the modal sum
-   ``sum_k c_k b_k / (jw - l_k)`` as one matrix product; larger clusters are
-   solved by back substitution on their triangular block, vectorized over
-   the frequencies (or per point with LAPACK ``ztrtrs`` for big clusters).
-   Cost is linear in the number of frequencies, memory is bounded by the
-   chunk size.
-4. Accuracy check on every call: at a handful of frequencies (spread over
-   the grid, the largest responses and the points nearest to the lightly
-   damped poles) the result is compared with a direct dense solve of
-   ``(jw I - A) X = B``.  When the deviation exceeds what the conditioning
-   of ``jw I - A`` explains, the whole grid is recomputed with the
-   backward-stable fallback: the Schur form without any block
-   diagonalization, a triangular solve per frequency.
+   ``T11 X - X T22 = -T12``; a split is refused when ``max|X|`` exceeds
+   :data:`SPLIT_BOUND` and the cluster then grows by the nearest remaining
+   eigenvalue.  Close or defective eigenvalues (Jordan blocks of rigid-body
+   integrators, coupled identical actuators) stay together in one small
+   block.  The transformation and its inverse are carried along.
+3. Extended-precision refinement: every block whose poles are sensitive at
+   their distance to the imaginary axis (``eps |A| kappa > REFINE_TOL *
+   |Re l|``: rigid-body poles, lightly damped modes) is replaced by its
+   two-sided Rayleigh quotient ``(U V)^-1 U A V`` computed in long double.
+4. Modal evaluation, per chunk of frequencies: real poles and complex pairs
+   in real arithmetic (a few element-wise passes and ONE matrix product each
+   with the residues), clusters by their Laurent series
+   ``sum_j C N^j B / (s - mu)^(j+1)`` (exact for Jordan blocks, as one more
+   matrix product), or by vectorized back substitution where that series
+   does not converge fast.  Cost linear in the number of frequencies,
+   memory bounded by the chunk size; chunks run on 2 threads.
+5. Accuracy check on every call against a dense solve at ~8 frequencies;
+   when it fails, the whole grid is recomputed with the backward-stable
+   fallback (complex Schur form, a triangular solve per frequency).
 """
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+import os
 
 import numpy as np
 import scipy.linalg
@@ -64,6 +67,15 @@ CHUNK_ELEMENTS = 40_000
 LAURENT_RATIO = 0.25
 LAURENT_MAX_TERMS = 48
 LAURENT_TOL = 1e-18
+#: A block is refined in extended precision (see ``FrequencyEvaluator._refine``)
+#: when ``eps |A| |U| |V| > REFINE_TOL * min |Re l|`` over its eigenvalues.
+REFINE_TOL = 1e-12
+
+_HAVE_LONG = np.finfo(np.longdouble).eps < 1e-18      # x86-64 80-bit long double
+
+#: Worker threads for the evaluation chunks (numpy releases the GIL in the
+#: element-wise loops and small matrix products): at most 2.
+THREADS = min(2, os.cpu_count() or 1)
 
 _EPS = np.finfo(float).eps
 
@@ -184,9 +196,13 @@ class FrequencyEvaluator:
         self._T_schur, self._Q_schur = T, Q
         self._B_schur = Q.T @ self._Bb
         self._C_schur = self._Cb @ Q
-        blocks = self._block_diagonalize(T.copy(), self._B_schur.copy(),
-                                         self._C_schur.copy())
-        self.poles = np.concatenate([np.linalg.eigvals(Tk) for Tk, _, _ in blocks])
+        # block diagonalize, carrying the transformation S (C S) and its
+        # inverse (S^-1 B) along: Baug = S^-1 [B, I], Caug = [C; I] S
+        Baug = np.hstack([self._B_schur, Q.T])
+        Caug = np.vstack([self._C_schur, Q])
+        blocks = self._block_diagonalize(T.copy(), Baug, Caug)
+        blocks = self._refine(blocks)
+        self.poles = np.concatenate([np.linalg.eigvals(Tk) for Tk, _, _, _ in blocks])
         self.info.method = "block-diagonal"
         self.info.clusters = [blk[0].shape[0] for blk in blocks]
         self._prepare(blocks)
@@ -239,15 +255,62 @@ class FrequencyEvaluator:
                     if info != 0:
                         j = n
                         break
-                    t22 = np.triu(t22, -1)
-                    T[j:, j:] = t22
-                    T[i:j, j:] = T[i:j, j:] @ q
-                    Bs[j:] = q.T @ Bs[j:]
-                    Cs[:, j:] = Cs[:, j:] @ q
+                    T[j:, j:] = np.triu(t22, -1)
+                    # q differs from I only in its leading r x r part
+                    r = min(n - j, k + 3)
+                    q = q[:r, :r]
+                    e = j + r
+                    T[i:j, j:e] = T[i:j, j:e] @ q
+                    Bs[j:e] = q.T @ Bs[j:e]
+                    Cs[:, j:e] = Cs[:, j:e] @ q
                 j += _bsize(T, j)
             blocks.append((T[i:j, i:j].copy(), Bs[i:j].copy(), Cs[:, i:j].copy()))
             i = j
         return blocks
+
+    def _refine(self, blocks):
+        """Two-sided Rayleigh quotients of the blocks in extended precision.
+
+        For a block, ``V`` (n x k, from ``Caug``) and ``U`` (k x n, from
+        ``Baug``) span its right and left invariant subspaces (``U V = I``
+        to working precision).  The block matrix ``(U V)^-1 U A V``
+        computed in long double is accurate to second order in the subspace
+        errors, so its poles (rigid-body double integrators near s = 0,
+        lightly damped modes) are no longer perturbed by ``eps |A|``, which
+        the response near them would amplify by ``1/|jw - l|``.  Only blocks
+        whose estimated pole error ``eps |A| |U| |V|`` exceeds
+        ``REFINE_TOL`` times their distance to the imaginary axis are
+        refined (one long-double product ``A [V_1 ... V_r]`` in all).
+
+        Returns a list of ``(Tk', Bk, Ck, original Tk)``.
+        """
+        p, m = self.p, self.m
+        out, sel = [], []
+        for Tk, Baug, Caug in blocks:
+            U, V = Baug[:, m:], Caug[p:]
+            item = [Tk, Baug[:, :m], Caug[:p], Tk]
+            out.append(item)
+            dist = float(np.min(np.abs(np.linalg.eigvals(Tk).real)))
+            kappa = np.linalg.norm(U) * np.linalg.norm(V)
+            if _HAVE_LONG and _EPS * self.normA * kappa > REFINE_TOL * dist:
+                sel.append((item, U, V))
+        self.info_refined = len(sel)
+        if not sel:
+            return out
+        Vall = np.hstack([V for _, _, V in sel]).astype(np.longdouble)
+        AV = self._Ab.astype(np.longdouble) @ Vall
+        c = 0
+        for item, U, V in sel:
+            k = V.shape[1]
+            Ul = U.astype(np.longdouble)
+            UAV = Ul @ AV[:, c:c + k]
+            E = Ul @ Vall[:, c:c + k] - np.eye(k, dtype=np.longdouble)   # U V - I
+            c += k
+            Tn = np.asarray(UAV - E @ UAV + E @ (E @ UAV), dtype=float)  # (UV)^-1 UAV
+            if np.all(np.isfinite(Tn)):
+                item[0] = Tn
+                item[1] = item[1] - np.asarray(E, dtype=float) @ item[1]
+        return out
 
     def _prepare(self, blocks):
         """Modal data: residues of the simple poles, Laurent data of clusters.
@@ -263,19 +326,19 @@ class FrequencyEvaluator:
         real_l, real_W = [], []
         d0, d1, N0, N1 = [], [], [], []
         clusters = []
-        for Tk, Bk, Ck in blocks:
+        for Tk, Bk, Ck, T0 in blocks:
             k = Tk.shape[0]
             if k == 1:
                 real_l.append(Tk[0, 0])
                 real_W.append(np.outer(Ck[:, 0], Bk[0]).ravel())
-            elif k == 2 and Tk[1, 0] != 0.0:
+            elif k == 2 and T0[1, 0] != 0.0:
                 (a, b), (c, d) = Tk
                 d0.append(a * d - b * c)
                 d1.append(-(a + d))
                 N1.append((Ck @ Bk).ravel())
                 N0.append((Ck @ np.array([[-d, b], [c, -a]]) @ Bk).ravel())
             else:
-                Tc, Z = scipy.linalg.rsf2csf(Tk, np.eye(k))
+                Tc, Z = scipy.linalg.schur(Tk, output="complex")
                 Tc = np.triu(Tc)
                 for Ts, Bs, Cs in _split_complex(Tc, Z.conj().T @ Bk, Ck @ Z):
                     clusters.append(_Cluster(Ts, Bs, Cs))
@@ -368,10 +431,19 @@ class FrequencyEvaluator:
         laurent, tri = self._plan(w)
         width = self._real_l.size + 2 * self._d0.size + laurent[2]
         chunk = int(max(64, min(N, CHUNK_ELEMENTS // max(width, 1))))
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            for start in range(0, N, chunk):
+        starts = range(0, N, chunk)
+
+        def work(start):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 stop = min(N, start + chunk)
-                G[start:stop] = self._chunk(w[start:stop], laurent)
+                self._chunk(w[start:stop], laurent, G[start:stop])
+
+        if THREADS > 1 and len(starts) >= 4 * THREADS:
+            with ThreadPoolExecutor(THREADS) as pool:
+                list(pool.map(work, starts))
+        else:
+            for start in starts:
+                work(start)
         G = G.reshape(N, p, m)
         for cl in tri:
             cl.add_triangular(G, w)
@@ -396,8 +468,8 @@ class FrequencyEvaluator:
             M[i, :Mi.shape[0]] = Mi
         return (np.array(mus), Jmax, len(mus) * Jmax, M.reshape(-1, self.p * self.m)), tri
 
-    def _chunk(self, wc, laurent):
-        """Response of the simple poles and Laurent clusters, shape (Nc, p*m)."""
+    def _chunk(self, wc, laurent, out):
+        """Response of the simple poles and Laurent clusters into ``out`` (Nc, p*m)."""
         pm = self.p * self.m
         Nc = wc.size
         col = wc[:, None]
@@ -405,35 +477,42 @@ class FrequencyEvaluator:
         gr = np.empty((Nc, pm))
         gr[:] = self.D.ravel()
         gi = np.zeros((Nc, pm))
-        if self._real_l.size:
-            # sum W / (jw - l) = sum W (-l - jw) / (l^2 + w^2)
-            q = self._real_l2 + x
-            np.reciprocal(q, out=q)
-            gi -= col * (q @ self._real_W)
-            q *= self._real_l
-            gr -= q @ self._real_W
-        if self._d0.size:
-            # (N0 + jw N1) / ((d0 - w^2) + j d1 w)
-            re = self._d0 - x
-            im = self._d1 * col
+        nr, npair = self._real_l.size, self._d0.size
+        if nr:
+            # sum W / (jw - l) = sum W (-l - jw) / (l^2 + w^2):  one product
+            # of [q; q l] with W, q = 1 / (l^2 + w^2)
+            Q = np.empty((2, Nc, nr))
+            np.add(self._real_l2, x, out=Q[0])
+            np.reciprocal(Q[0], out=Q[0])
+            np.multiply(Q[0], self._real_l, out=Q[1])
+            U = Q.reshape(2 * Nc, nr) @ self._real_W
+            gi -= col * U[:Nc]
+            gr -= U[Nc:]
+        if npair:
+            # (N0 + jw N1) / ((d0 - w^2) + j d1 w):  one product of
+            # [Re 1/den; -Im 1/den] with [N0, N1]
+            RI = np.empty((2, Nc, npair))
+            re, im = RI[0], RI[1]
+            np.subtract(self._d0, x, out=re)
+            np.multiply(self._d1, col, out=im)
             den = re * re
             den += im * im
             np.reciprocal(den, out=den)
-            re *= den                       # Re 1/den
-            im *= den                       # -Im 1/den
-            P = re @ self._N01
-            R = im @ self._N01
+            re *= den
+            im *= den
+            PR = RI.reshape(2 * Nc, npair) @ self._N01
+            P, R = PR[:Nc], PR[Nc:]
             gr += P[:, :pm]
             gr += col * R[:, pm:]
             gi += col * P[:, pm:]
             gi -= R[:, :pm]
-        G = gr + 1j * gi
+        out.real = gr
+        out.imag = gi
         mus, J, width, M = laurent
         if width:
             z = 1.0 / (1j * col - mus)                        # (Nc, clusters)
             Z = np.cumprod(np.broadcast_to(z[:, :, None], (Nc, mus.size, J)), axis=2)
-            G += Z.reshape(Nc, width) @ M
-        return G
+            out += Z.reshape(Nc, width) @ M
 
     def _evaluate_schur(self, w):
         """Fallback: complex Schur form, one triangular solve per frequency."""
