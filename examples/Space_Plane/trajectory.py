@@ -273,7 +273,7 @@ FCS_GAINS = {
              yaw=(-0.0086, -0.0180, 0.0590, 1.1818, -0.6628, 0.0012)),
     108: dict(pitch=(0.1761, 0.0016, 1.3728, 0.7761),
               roll=(0.0279, 0.2235, 0.0958, -0.0856, 0.2350),
-              yaw=(-0.0250, -0.0911, 0.0, 1.5800, -1.2752, 0.0001)),
+              yaw=(-0.0250, -0.0911, 0.0, 1.5800, -1.2752, 0.0)),   # LQR Kn_psi_int 0.0001 -> 0 (leaky)
     160: dict(pitch=(0.0611, 0.0016, 0.5164, 0.0723),
               roll=(0.0158, 0.2114, 0.0518, -0.0424, 0.0737),
               yaw=(-0.0033, -0.0432, 0.0642, 0.6248, -0.1315, 0.0014)),
@@ -1081,29 +1081,56 @@ Engine #6 Yaw Deflection dz-6 (rad)"""
 # --------------------------------------------------------------------------------------------
 FCS_FILTER_DEFAULT = dict(lp=20.0, notch_w=14.0, notch_zn=0.005, notch_zd=0.5, lead_z=2.0, lead_p=5.0,
                           acc_w=6.0, acc_z=0.7)
-FCS_FILTERS: dict[int, dict] = {   # tuned per condition (README.md, 'Filters')
-    0: dict(lp=25.3, lp_z=0.389, notch_w=12.1, notch_zd=0.598, lead_z=15.0, lead_p=0.515, acc_w=0.801, acc_z=0.303),
-    20: dict(lp=5.0, lp_z=1.0, notch_w=11.5, notch_zd=0.262, lead_z=15.0, lead_p=0.666, acc_w=0.8, acc_z=1.0),
-    56: dict(lp=12.4, lp_z=0.562, notch_w=16.6, notch_zd=0.619, lead_z=2.34, lead_p=8.79, acc_w=1.86, acc_z=0.473),
-    82: dict(lp=5.43, lp_z=0.3, notch_w=23.9, notch_zd=0.261, lead_z=4.77, lead_p=9.6, acc_w=1.47, acc_z=1.0),
-    108: dict(lp=13.0, lp_z=0.754, notch_w=18.1, notch_zd=0.605, lead_z=0.513, lead_p=6.64, acc_w=1.19, acc_z=0.684),
-    160: dict(lp=10.8, lp_z=0.932, notch_w=30.7, notch_zd=0.619, lead_z=14.8, lead_p=3.8, acc_w=3.51, acc_z=0.316),
-    300: dict(lp=5.0, lp_z=1.0, notch_w=40.0, notch_zd=0.2, lead_z=0.3, lead_p=15.0, acc_w=0.8, acc_z=0.3),
+FCS_FILTERS: dict[int, dict] = {   # per condition (README.md, 'Flight control system design')
+    0: dict(lp_roll=27.8, lp_pitch=4.75, lp_yaw=29.9, lp_z=0.301, notch_w=14.2, notch_zd=0.34, lead_z=1.16, lead_p=0.515, acc_w=0.801, acc_z=0.505, acc_w_y=0.801, acc_z_y=0.505),
+    20: dict(lp_roll=29.9, lp_pitch=4.62, lp_yaw=29.9, lp_z=0.301, notch_w=12.4, notch_zd=0.245, lead_z=1.16, lead_p=0.666, acc_w=0.8, acc_z=0.99, acc_w_y=0.8, acc_z_y=0.99),
+    56: dict(lp_roll=17.7, lp_pitch=6.29, lp_yaw=5.54, lp_z=0.603, notch_w=23.3, notch_zd=0.432, lead_z=2.93, lead_p=6.78, acc_w=1.7, acc_z=0.507, acc_w_y=1.67, acc_z_y=0.555),
+    82: dict(lp_roll=29.9, lp_pitch=5.9, lp_yaw=4.51, lp_z=0.616, notch_w=22.1, notch_zd=0.201, lead_z=1.07, lead_p=19.1, acc_w=2.38, acc_z=0.859, acc_w_y=1.75, acc_z_y=0.933),
+    108: dict(lp_roll=6.9, lp_pitch=4.75, lp_yaw=24.8, lp_z=0.621, notch_w=24.8, notch_zd=0.449, lead_z=0.593, lead_p=4.7, acc_w=3.22, acc_z=0.612, acc_w_y=10.7, acc_z_y=0.992),
+    160: dict(lp_roll=29.8, lp_pitch=5.65, lp_yaw=13.4, lp_z=0.796, notch_w=24.9, notch_zd=0.797, lead_z=1.17, lead_p=19.9, acc_w=1.32, acc_z=0.994, acc_w_y=1.32, acc_z_y=0.954),
+    300: dict(lp_roll=2.01, lp_pitch=15.8, lp_yaw=9.0, lp_z=0.795, notch_w=13.9, notch_zd=0.468, lead_z=0.299, lead_p=15.1, acc_w=2.39, acc_z=0.713, acc_w_y=11.4, acc_z_y=0.589),
+}
+FCS_ADJUST_DEFAULT = dict(ft=1.0, fq=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.0, fyb=1.0)
+FCS_ADJUST: dict[int, dict] = {   # gain adjustment factors per condition (README.md)
+    0: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.0, fyb=1.0, fq=1.0),
+    20: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.0, fyb=1.0, fq=1.0),
+    56: dict(ft=1.72, fa=0.552, fr=0.99, frb=0.973, fy=1.64, fyb=0.991, fq=1.08),
+    82: dict(ft=1.29, fa=1.55, fr=1.2, frb=0.939, fy=1.04, fyb=0.684, fq=1.56),
+    108: dict(ft=2.59, fa=0.401, fr=1.04, frb=0.95, fy=1.25, fyb=0.292, fq=1.03),
+    160: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.16, fyb=0.951, fq=1.0),
+    300: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.0, fyb=1.0, fq=1.0),
 }
 LEAK = 0.01   # rad/s, pole of an integrator whose gain is zero
 
 
+def fcs_gains(t: int) -> dict:
+    """The gains written to the FCS dataset: FCS_GAINS (LQR, or SEED at T82) times FCS_ADJUST.
+
+    The factors are the per-case "adjusted ... based on analysis" step of the seed (README.md):
+    ft on Km_the and Km_the_int, fq on Km_q, fa on Km_alf, fr on the roll row except Kl_bet,
+    frb on Kl_bet, fy on the yaw row except Kn_bet, fyb on Kn_bet.  Rounded to 4 decimals.
+    """
+    k, a = FCS_GAINS[t], dict(FCS_ADJUST_DEFAULT, **FCS_ADJUST.get(t, {}))
+    kth, kthi, kq, kal = k["pitch"]
+    r, y = k["roll"], k["yaw"]
+    r4 = lambda v: round(v, 4) + 0.0   # noqa: E731
+    return dict(pitch=tuple(map(r4, (kth * a["ft"], kthi * a["ft"], kq * a["fq"], kal * a["fa"]))),
+                roll=tuple(map(r4, (*(v * a["fr"] for v in r[:4]), r[4] * a["frb"]))),
+                yaw=tuple(map(r4, (*(v * a["fy"] for v in y[:4]), y[4] * a["fyb"], y[5] * a["fy"]))))
+
+
 def fcs_block(t: int) -> list[str]:
-    k = FCS_GAINS[t]
+    k = fcs_gains(t)
     f = dict(FCS_FILTER_DEFAULT, **FCS_FILTERS.get(t, {}))
     kth, kthi, kq, kal = k["pitch"]
     lphi, lp, lpsi, lr, lbet = k["roll"]
     nphi, np_, npsi, nr, nbet, npsii = k["yaw"]
-    src = ("gains from init.m (SEED)" if t == 82 else
+    src = ("gains from init.m (SEED), adjusted (README.md)" if t == 82 else
            f"gains from the LQR design Design_T{t} (Kq_t{t}, Kpr_t{t}), adjusted (README.md)")
     lp_, wn = f["lp"], f["notch_w"]
     zl, pl = f["lead_z"], f["lead_p"]
     wa, za = f["acc_w"], f["acc_z"]
+    wb, zb = f.get("acc_w_y", wa), f.get("acc_z_y", za)
 
     def gl(x):
         return f"{-x:.4f}"
@@ -1116,8 +1143,9 @@ def fcs_block(t: int) -> list[str]:
                 "Numer  0.0  1.0", "Denom  1.0  0.0"]
 
     def lowpass(k, axis):
+        lp_ = f.get(f"lp_{axis.lower()}", f["lp"])
         if f.get("lp_z"):
-            z = f["lp_z"]
+            z = f.get(f"lp_z_{axis.lower()}", f["lp_z"])
             return [f"{f'TF. Block # {k} {axis} Low-Pass, wn={g(lp_)} z={g(z)}':<53}Order of Numer, Denom=  0  2",
                     f"Numer  0.0  0.0  {g(lp_ * lp_, 6)}", f"Denom  1.0  {g(2 * z * lp_, 5)}  {g(lp_ * lp_, 6)}"]
         return [f"{f'TF. Block # {k} {axis} Low-Pass {g(lp_)}/(s+{g(lp_)})':<53}Order of Numer, Denom=  0  1",
@@ -1139,8 +1167,8 @@ def fcs_block(t: int) -> list[str]:
          *lowpass(7, "Yaw"),
          f"{'TF. Block # 8 Alpha (Nz) Filter, wn=' + g(wa) + ' z=' + g(za):<53}Order of Numer, Denom=  0  2",
          f"Numer  0.0  0.0  {g(wa * wa, 6)}", f"Denom  1.0  {g(2 * za * wa, 5)}  {g(wa * wa, 6)}",
-         f"{'TF. Block # 9 Beta (Ny) Filter, wn=' + g(wa) + ' z=' + g(za):<53}Order of Numer, Denom=  0  2",
-         f"Numer  0.0  0.0  {g(wa * wa, 6)}", f"Denom  1.0  {g(2 * za * wa, 5)}  {g(wa * wa, 6)}",
+         f"{'TF. Block # 9 Beta (Ny) Filter, wn=' + g(wb) + ' z=' + g(zb):<53}Order of Numer, Denom=  0  2",
+         f"Numer  0.0  0.0  {g(wb * wb, 6)}", f"Denom  1.0  {g(2 * zb * wb, 5)}  {g(wb * wb, 6)}",
          "Block #, from Input #, Gain",
          "  1  2  1.0      theta to integrator",
          f"  2  2  {gl(kth)}  Km_the",
