@@ -46,6 +46,27 @@ def run_example(dest: Path) -> list[Path]:
     return sorted(p for r in results for p in r.written if p.suffix == ".Qdr")
 
 
+def closed_loop_response(root: Path, t: int, steps=(), pulses=(), t_end: float = 30.0, dt: float = 0.01):
+    """Simulate the "Closed-Loop Simulation System at T=<t> sec" of a run of the
+    example in ``root``: ``steps`` (input index, amplitude, start) and ``pulses``
+    (input index, amplitude, start, duration), 0-based inputs.  Returns
+    (system, time, outputs)."""
+    import numpy as np
+
+    import flixpy
+    from flixpy.analysis.sim import pulse, simulate, step, time_grid
+
+    sf = flixpy.open_systems(root / "Analysis_Models" / f"T{t}" / f"Space_Plane_T{t}.h5")
+    cl = sf.system(f"Closed-Loop Simulation System at T={t} sec")
+    tt = time_grid(t_end, dt)
+    u = np.zeros((tt.size, cl.n_inputs))
+    for i, amp, start in steps:
+        u[:, i] += step(tt, start, amp)
+    for i, amp, start, dur in pulses:
+        u[:, i] += pulse(tt, start, dur, amp)
+    return cl, tt, simulate(cl, tt, u)
+
+
 def update() -> None:
     import tempfile
 

@@ -16,10 +16,10 @@ import pytest
 import flixpy
 from flixpy.analysis.plots import bode_plot, nichols_plot, time_plot
 from flixpy.analysis.report import loop_response
-from flixpy.analysis.sim import label_in_degrees, pulse, simulate, step, time_grid
+from flixpy.analysis.sim import label_in_degrees
 
 from cli_helper import run_cli
-from reference_outputs import run_example
+from reference_outputs import closed_loop_response, run_example
 
 ARTIFACTS = Path(os.environ.get("FLIXPY_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts"))
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -63,24 +63,13 @@ def test_loop_figures(example, axis, figs):
         assert data.startswith(PNG) and len(data) > 10_000
 
 
-def _simulate(example, t, steps, pulses, t_end):
-    cl = systems(example, t).system(f"Closed-Loop Simulation System at T={t} sec")
-    tt = time_grid(t_end, 0.01)
-    u = np.zeros((tt.size, cl.n_inputs))
-    for i, amp, start in steps:
-        u[:, i] += step(tt, start, amp)
-    for i, amp, start, dur in pulses:
-        u[:, i] += pulse(tt, start, dur, amp)
-    return cl, tt, simulate(cl, tt, u)
-
-
 @pytest.mark.parametrize("fig,t,steps,pulses,t_end", [
     ("8.3", 0, [(0, np.radians(1), 1.0), (1, np.radians(1), 1.0), (2, np.radians(1), 1.0)], [], 30.0),
     ("8.4", 82, [], [(3, 30.0, 1.0, 5.0)], 30.0),
     ("8.5", 108, [(1, np.radians(1), 1.0), (2, np.radians(1), 1.0)], [(3, 30.0, 60.0, 5.0)], 100.0),
 ])
 def test_simulation_figures(example, fig, t, steps, pulses, t_end):
-    cl, tt, y = _simulate(example, t, steps, pulses, t_end)
+    cl, tt, y = closed_loop_response(example, t, steps, pulses, t_end)
     picks = [0, 2, 4, 6, 7, 18, 24]          # phi theta psi alpha beta dy-1 dz-1
     series = {label_in_degrees(cl.outputs[i]): np.degrees(y[:, i]) for i in picks}
     names = list(series)

@@ -15,12 +15,11 @@ import pytest
 
 import flixpy
 from flixpy.analysis.margins import loop_margins
-from flixpy.analysis.sim import pulse, simulate, step, time_grid
 from flixpy.analysis.sweep import slosh_damping_boundary
 from flixpy.inp import parse_file
 from flixpy import datasets as ds
 
-from reference_outputs import run_example
+from reference_outputs import closed_loop_response, run_example
 
 CONDITIONS = (0, 20, 56, 82, 108, 160, 300)
 
@@ -89,14 +88,8 @@ def test_lox_baffle_boundary(example):
 
 
 def gust_and_commands(example, t, steps, pulses, t_end):
-    cl = sf(example, t).system(f"Closed-Loop Simulation System at T={t} sec")
-    tt = time_grid(t_end, 0.01)
-    u = np.zeros((tt.size, cl.n_inputs))
-    for i, amp, start in steps:
-        u[:, i] += step(tt, start, amp)
-    for i, amp, start, dur in pulses:
-        u[:, i] += pulse(tt, start, dur, amp)
-    return tt, np.degrees(simulate(cl, tt, u))
+    _, tt, y = closed_loop_response(example, t, steps, pulses, t_end)
+    return tt, np.degrees(y)
 
 
 def test_max_q_gust(example):
