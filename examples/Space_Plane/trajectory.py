@@ -262,9 +262,9 @@ def beam_shape(k: int, x_ft: float) -> tuple[float, float]:
 # Kn_bet, Kn_psi_int).  T82: SEED (init.m).  Others: LQR (Design_T<n>.Qdr), adjusted (README).
 # --------------------------------------------------------------------------------------------
 FCS_GAINS = {
-    0: dict(pitch=(0.0277, 0.0016, 0.2353, 0.0),
-            roll=(0.0158, 0.1847, 0.0, 0.0, 0.0),
-            yaw=(0.0, 0.0, 0.0601, 0.3502, 0.0, 0.0016)),
+    0: dict(pitch=(0.1288, 0.0016, 0.5075, 0.0),        # LQR with the T0 weights below
+            roll=(0.05, 0.3202, 0.0, 0.0, 0.0),
+            yaw=(0.0, 0.0, 0.1638, 0.5745, 0.0, 0.0016)),
     20: dict(pitch=(0.0263, 0.0016, 0.3015, 0.0196),
              roll=(0.0158, 0.1849, 0.0019, -0.0041, 0.0041),
              yaw=(-0.0005, -0.0051, 0.0612, 0.4244, -0.0287, 0.0016)),
@@ -288,7 +288,10 @@ FCS_GAINS = {
 # lateral Qc diag (phi, p, psi, r, beta, psi_int), Rc (2x2 diag).
 _W20 = dict(qp=(0.001, 0.001, 0.0001, 0.0001), rp=40.0,
             ql=(0.01, 0.1, 0.1, 0.1, 0.001, 0.0001), rl=40.0)        # SEED (des_t20.m)
-LQR_WEIGHTS = {t: _W20 for t in (0, 20, 56, 82, 108, 160, 300)}   # the T20 weights at every case
+_W0 = dict(qp=(0.6, 0.001, 0.0001, 0.0001), rp=40.0,               # T0: attitude weights raised
+           ql=(0.1, 0.1, 1.0, 0.1, 0.001, 0.0001), rl=40.0)         # (README: response time)
+LQR_WEIGHTS = {t: _W20 for t in (20, 56, 82, 108, 160, 300)}       # the T20 weights elsewhere
+LQR_WEIGHTS[0] = _W0
 
 CONDITIONS = [row[0] for row in TRAJECTORY]
 TAGS = {0: " (Lift-Off)", 82: " (Max-Q)", 300: " (Engine Cut-Off)"}
@@ -1082,7 +1085,7 @@ Engine #6 Yaw Deflection dz-6 (rad)"""
 FCS_FILTER_DEFAULT = dict(lp=20.0, notch_w=14.0, notch_zn=0.005, notch_zd=0.5, lead_z=2.0, lead_p=5.0,
                           acc_w=6.0, acc_z=0.7)
 FCS_FILTERS: dict[int, dict] = {   # per condition (README.md, 'Flight control system design')
-    0: dict(lp_roll=27.8, lp_pitch=4.75, lp_yaw=29.9, lp_z=0.301, notch_w=14.2, notch_zd=0.34, lead_z=1.16, lead_p=0.515, acc_w=0.801, acc_z=0.505, acc_w_y=0.801, acc_z_y=0.505),
+    0: dict(lp_roll=27.8, lp_pitch=4.75, lp_yaw=29.9, lp_z=0.301, notch_w=12.7, notch_zd=0.5, lead_z=1.16, lead_p=0.515, acc_w=0.801, acc_z=0.505, acc_w_y=0.801, acc_z_y=0.505),
     20: dict(lp_roll=29.9, lp_pitch=4.62, lp_yaw=29.9, lp_z=0.301, notch_w=12.4, notch_zd=0.245, lead_z=1.16, lead_p=0.666, acc_w=0.8, acc_z=0.99, acc_w_y=0.8, acc_z_y=0.99),
     56: dict(lp_roll=17.7, lp_pitch=6.29, lp_yaw=5.54, lp_z=0.603, notch_w=23.3, notch_zd=0.432, lead_z=2.93, lead_p=6.78, acc_w=1.7, acc_z=0.507, acc_w_y=1.67, acc_z_y=0.555),
     82: dict(lp_roll=29.9, lp_pitch=5.9, lp_yaw=4.51, lp_z=0.616, notch_w=22.1, notch_zd=0.201, lead_z=1.07, lead_p=19.1, acc_w=2.38, acc_z=0.859, acc_w_y=1.75, acc_z_y=0.933),
@@ -1095,7 +1098,7 @@ FCS_ADJUST: dict[int, dict] = {   # gain adjustment factors per condition (READM
     0: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.0, fyb=1.0, fq=1.0),
     20: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.0, fyb=1.0, fq=1.0),
     56: dict(ft=1.72, fa=0.552, fr=0.99, frb=0.973, fy=1.64, fyb=0.991, fq=1.08),
-    82: dict(ft=1.29, fa=1.55, fr=1.2, frb=0.939, fy=1.04, fyb=0.684, fq=1.56),
+    82: dict(ft=1.29, fa=1.55, fr=2.0, frb=0.939, fy=1.04, fyb=0.684, fq=1.56),
     108: dict(ft=2.59, fa=0.401, fr=1.04, frb=0.95, fy=1.25, fyb=0.292, fq=1.03),
     160: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.16, fyb=0.951, fq=1.0),
     300: dict(ft=1.0, fa=1.0, fr=1.0, frb=1.0, fy=1.0, fyb=1.0, fq=1.0),
