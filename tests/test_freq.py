@@ -216,3 +216,80 @@ def test_large_cluster_path(monkeypatch):
     G, info = freq_response(A, B, C, D, w, return_info=True)
     assert max(info.clusters) > freqmod.VECTOR_CLUSTER
     assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
+
+
+def cancelling_chain(seed=7):
+    """SISO relative-degree-3 chain whose modal sum cancels at high frequency.
+
+    Several poles of very different speed (0.5 ... 120 rad/s) in a cascade
+    feeding a relative-degree-3 output, hidden by a random orthogonal
+    similarity: the residues are large and of opposite sign, and
+    ``|G| ~ 1/w^3`` at 1000 rad/s is many orders below
+    ``sum_k |R_k| / |jw - l_k|``.
+    """
+    rng = np.random.default_rng(seed)
+    poles = [-0.5, -2.0, -7.0, -20.0, -45.0, -80.0, -120.0]
+    n = len(poles) + 2
+    A = np.diag(poles + [-1.0, -3.0]).astype(float)
+    for i in range(n - 1):
+        A[i + 1, i] = 1.0 + rng.random()          # cascade: x_{i+1}' += x_i
+    B = np.zeros((n, 1))
+    B[0, 0] = 1.0
+    C = np.zeros((1, n))
+    C[0, n - 1] = 1.0                             # relative degree n >= 3
+    A[2:, 0] += 1e-3 * rng.standard_normal(n - 2)  # keep it generic
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return Q @ A @ Q.T, Q @ B, C @ Q.T, np.zeros((1, 1))
+
+
+def test_high_frequency_cancellation():
+    A, B, C, D = cancelling_chain()
+    w = np.concatenate([np.logspace(-3, 3, 2000), [999.0, 1000.0, 1000.0 * (1 + 1e-9)]])
+    G, info = freq_response(A, B, C, D, w, return_info=True)
+    assert not info.fallback
+    assert relerr(G, dense(A, B, C, D, w)) <= 1e-9
+
+
+T82_INP = ("examples/Space_Plane/Analysis_Models/T82/Space_Plane_T82.Inp")
+
+
+def _t82_open_loop(tmp_path):
+    from pathlib import Path
+    import shutil
+    import flixpy
+    import flixpy.runner
+    root = Path(__file__).resolve().parents[1]
+    src = root / T82_INP
+    if not src.exists():
+        pytest.skip("T82 example not present")
+    path = tmp_path / src.name
+    shutil.copy(src, path)
+    flixpy.runner.run_file(path, log=lambda msg: None)
+    return flixpy.open_systems(path.with_suffix(".h5")).system("Open-Loop System at T=82 sec")
+
+
+def test_t82_open_loop_accuracy(tmp_path):
+    # the example's T82 open loop (91 states, 3x3): its modal sum cancels
+    # between ~15 rad/s (transmission zeros) and 1000 rad/s (relative degree 4)
+    s = _t82_open_loop(tmp_path)
+    w = np.concatenate([np.logspace(-3, 3, 2000), [37.69, 999.0, 1000.0]])
+    G, info = freq_response(s.A, s.B, s.C, s.D, w, return_info=True)
+    assert info.method == "block-diagonal" and not info.fallback
+    assert info.check_error <= 1e-9
+    assert relerr(G, dense(s.A, s.B, s.C, s.D, w)) <= 1e-9
+
+
+def test_check_catches_small_errors(monkeypatch):
+    # the built-in check has no cancellation allowance: a 1e-7 relative error
+    # of the fast path at high frequency only must trigger the fallback
+    A, B, C, D = cancelling_chain()
+    w = np.logspace(-3, 3, 400)
+    good = FrequencyEvaluator._evaluate
+
+    def broken(self, omega):
+        G = good(self, omega)
+        return G * (1 + 1e-7 * (np.asarray(omega) > 100)[:, None, None])
+
+    monkeypatch.setattr(FrequencyEvaluator, "_evaluate", broken)
+    _, info = freq_response(A, B, C, D, w, return_info=True)
+    assert info.fallback and info.method == "schur"

@@ -20,10 +20,13 @@ Algorithm (see ``docs/analysis.md``):
    eigenvalue.  Close or defective eigenvalues (Jordan blocks of rigid-body
    integrators, coupled identical actuators) stay together in one small
    block.  The transformation and its inverse are carried along.
-3. Extended-precision refinement: every block whose poles are sensitive at
-   their distance to the imaginary axis (``eps |A| kappa > REFINE_TOL *
-   |Re l|``: rigid-body poles, lightly damped modes) is replaced by its
-   two-sided Rayleigh quotient ``(U V)^-1 U A V`` computed in long double.
+3. Extended-precision refinement (one Newton step of the block
+   diagonalization, :meth:`FrequencyEvaluator._refine_all`): every block is
+   replaced by its two-sided Rayleigh quotient ``(U V)^-1 U A V`` and the
+   residues ``C V``, ``U B`` are corrected for the remaining coupling, all
+   products in extended precision (error-free BLAS splitting), so the
+   residues are right to ~eps where the modal sum cancels (transmission
+   zeros, high relative degree at high frequency).
 4. Modal evaluation, per chunk of frequencies: real poles and complex pairs
    in real arithmetic (a few element-wise passes and ONE matrix product each
    with the residues), clusters by their Laurent series
@@ -31,7 +34,8 @@ Algorithm (see ``docs/analysis.md``):
    matrix product), or by vectorized back substitution where that series
    does not converge fast.  Cost linear in the number of frequencies,
    memory bounded by the chunk size; chunks run on 2 threads.
-5. Accuracy check on every call against a dense solve at ~8 frequencies;
+5. Accuracy check on every call against a dense solve refined in long
+   double at ~8 frequencies, tolerance :data:`CHECK_TOL`;
    when it fails, the whole grid is recomputed with the backward-stable
    fallback (complex Schur form, a triangular solve per frequency).
 """
@@ -49,7 +53,7 @@ from scipy.linalg import lapack
 from ..errors import FlixpyError
 
 __all__ = ["default_grid", "freq_response", "system_freq_response",
-           "FrequencyEvaluator", "FreqInfo", "SPLIT_BOUND"]
+           "FrequencyEvaluator", "FreqInfo", "SPLIT_BOUND", "CHECK_TOL"]
 
 #: Largest accepted ``max|X|`` of a Sylvester solution when splitting a
 #: cluster off the Schur form (Bavely-Stewart bound).
@@ -70,6 +74,9 @@ LAURENT_TOL = 1e-18
 #: A block is refined in extended precision (see ``FrequencyEvaluator._refine``)
 #: when ``eps |A| |U| |V| > REFINE_TOL * min |Re l|`` over its eigenvalues.
 REFINE_TOL = 1e-12
+#: Largest relative deviation ``|G - G_ref|_F / |G_ref|_F`` accepted by the
+#: built-in check (reference: dense LU solve refined in long double).
+CHECK_TOL = 1e-9
 
 _HAVE_LONG = np.finfo(np.longdouble).eps < 1e-18      # x86-64 80-bit long double
 
@@ -201,7 +208,7 @@ class FrequencyEvaluator:
         Baug = np.hstack([self._B_schur, Q.T])
         Caug = np.vstack([self._C_schur, Q])
         blocks = self._block_diagonalize(T.copy(), Baug, Caug)
-        blocks = self._refine(blocks)
+        blocks = self._refine_all(blocks) if _HAVE_LONG else self._refine(blocks)
         self.poles = np.concatenate([np.linalg.eigvals(Tk) for Tk, _, _, _ in blocks])
         self.info.method = "block-diagonal"
         self.info.clusters = [blk[0].shape[0] for blk in blocks]
@@ -311,6 +318,116 @@ class FrequencyEvaluator:
                 item[0] = Tn
                 item[1] = item[1] - np.asarray(E, dtype=float) @ item[1]
         return out
+
+    def _refine_all(self, blocks):
+        """One Newton step of the block diagonalization in extended precision.
+
+        ``V = [V_1 ... V_r]`` (from ``Caug``) and ``U`` (from ``Baug``) are
+        the computed transformation and its inverse; they are exact only to
+        ``eps |A| kappa``, and those residue errors are what a modal sum
+        amplifies where the response cancels (``|G| << sum |R_k/(s - l_k)|``:
+        transmission zeros, high relative degree at high frequency).  Here,
+        in long double, ``A' = (UV)^-1 U A V`` (to second order), its
+        diagonal blocks become the new blocks (two-sided Rayleigh
+        quotients) and its off-diagonal coupling ``E`` (~ eps kappa |A|) is
+        removed to first order by ``V <- V (I + X)``,
+        ``U <- (I - X) (UV)^-1 U`` with the block Sylvester equations
+        ``L_i X_ij - X_ij L_j = -E_ij`` (solved in double: ``X`` is tiny and
+        only needs a few correct digits).  The residues ``C V`` and ``U B``
+        are formed in long double, so they are correct to ~eps.
+
+        Returns a list of ``(Tk', Bk, Ck, original Tk)``.
+        """
+        p, m, n = self.p, self.m, self.n
+        LD = np.longdouble
+        sizes = [Tk.shape[0] for Tk, _, _ in blocks]
+        off = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        U = np.vstack([Ba[:, m:] for _, Ba, _ in blocks])
+        V = np.hstack([Ca[p:] for _, _, Ca in blocks])
+        # only U A V, U V, U B and C V need the extra precision (they cancel):
+        # error-free splitting into BLAS products (see _dot_ext); products
+        # with the small F = U V - I are done in double
+        AV = _dot_ext(self._Ab, V)
+        AVh = np.asarray(AV, dtype=float)
+        AVl = np.asarray(AV - AVh, dtype=float)
+        KF = _dot_ext(U, np.hstack([AVh, V, self._Bb]))
+        K, F, UB = KF[:, :n], KF[:, n:2 * n], KF[:, 2 * n:]
+        K += _dot_ext(U, AVl, 2)
+        F[np.diag_indices(n)] -= 1
+        CV = _dot_ext(self._Cb, V)
+        Fd = np.asarray(F, dtype=float)
+        Ap = K - (Fd @ np.asarray(K, dtype=float)).astype(LD)   # (UV)^-1 U A V, 1st order
+        UBd = np.asarray(UB, dtype=float)
+        WUB = UB - (Fd @ UBd - Fd @ (Fd @ UBd)).astype(LD)
+        # block diagonal part -> new blocks; the rest is the coupling E
+        Td = [np.asarray(Ap[a:b, a:b], dtype=float) for a, b in zip(off[:-1], off[1:])]
+        E = np.asarray(Ap, dtype=float)
+        bid = np.repeat(np.arange(len(sizes)), sizes)
+        E[bid[:, None] == bid[None, :]] = 0.0
+        out = [[Tk, Bk, Ck, blk[0]] for Tk, Bk, Ck, blk in
+               zip(Td, np.split(np.asarray(WUB, dtype=float), off[1:-1], axis=0),
+                   np.split(np.asarray(CV, dtype=float), off[1:-1], axis=1), blocks)]
+        if not np.all(np.isfinite(E)) or not np.any(E):
+            self.info_refined = len(blocks)
+            return [tuple(o) for o in out]
+        # complex eigenbasis of the 1x1 / 2x2 blocks; clusters kept as they are
+        P = np.zeros((n, n), complex)
+        Pinv = np.zeros((n, n), complex)
+        lam = np.zeros(n, complex)
+        simple = np.zeros(n, bool)
+        clusters = []
+        for k, (a, b) in enumerate(zip(off[:-1], off[1:])):
+            Tk, T0 = Td[k], blocks[k][0]
+            if b - a == 1:
+                P[a, a] = Pinv[a, a] = 1.0
+                lam[a] = Tk[0, 0]
+                simple[a] = True
+            elif b - a == 2 and T0[1, 0] != 0.0:
+                l, Pk = np.linalg.eig(Tk)
+                P[a:b, a:b], Pinv[a:b, a:b] = Pk, np.linalg.inv(Pk)
+                lam[a:b] = l
+                simple[a:b] = True
+            else:
+                P[a:b, a:b] = Pinv[a:b, a:b] = np.eye(b - a)
+                clusters.append((a, b, Tk.astype(complex)))
+        Ec = Pinv @ E @ P
+        X = np.zeros((n, n), complex)
+        si = np.flatnonzero(simple)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            den = lam[si, None] - lam[None, si]
+            Xs = -Ec[np.ix_(si, si)] / den
+        Xs[bid[si][:, None] == bid[si][None, :]] = 0.0
+        X[np.ix_(si, si)] = Xs
+        for a, b, L in clusters:
+            k = b - a
+            if si.size:
+                I = np.eye(k)
+                # columns: (L - l_j) x_j = -E[c, j];  rows: x_i (l_i - L) = -E[i, c]
+                Mc = L[None] - lam[si, None, None] * I
+                X[a:b, si] = _solve_batch(Mc, -Ec[a:b, si].T).T
+                Mr = np.swapaxes(lam[si, None, None] * I - L[None], 1, 2)
+                X[si, a:b] = _solve_batch(Mr, -Ec[si, a:b])
+            for a2, b2, L2 in clusters:
+                if a2 != a:
+                    try:
+                        X[a:b, a2:b2] = scipy.linalg.solve_sylvester(L, -L2, -Ec[a:b, a2:b2])
+                    except (np.linalg.LinAlgError, ValueError):
+                        pass
+        # (nearly) equal eigenvalues in different blocks (identical actuators
+        # split apart): that coupling cannot be removed by a small similarity
+        X[~np.isfinite(X) | (np.abs(X) > 1e-6)] = 0.0
+        Xr = (P @ X @ Pinv).real
+        if not np.all(np.isfinite(Xr)) or np.max(np.abs(Xr)) > 1e-3:
+            # no safe correction: keep the (long-double) residues as they are
+            self.info_refined = len(blocks)
+            return [tuple(o) for o in out]
+        CV2 = CV + CV @ Xr.astype(LD)
+        UB2 = WUB - Xr.astype(LD) @ WUB
+        Cn = np.asarray(CV2, dtype=float)
+        Bn = np.asarray(UB2, dtype=float)
+        self.info_refined = len(blocks)
+        return [(Td[k], Bn[a:b], Cn[:, a:b], blocks[k][0])
+                for k, (a, b) in enumerate(zip(off[:-1], off[1:]))]
 
     def _prepare(self, blocks):
         """Modal data: residues of the simple poles, Laurent data of clusters.
@@ -524,7 +641,17 @@ class FrequencyEvaluator:
         return G
 
     def _accuracy(self, w, G, npoints: int = 8):
-        """Compare G with a dense solve at a few well-chosen points."""
+        """Compare G with an accurate dense solve at a few well-chosen points.
+
+        Points: 4 spread over the grid, the 2 largest and the 2 smallest
+        ``|G|`` (a transmission zero or a high-frequency roll-off is where a
+        modal sum cancels), the 2 most lightly damped resonances.  The
+        reference is an LU solve of ``(jwI - A) X = B`` with two steps of
+        iterative refinement, the residual computed in long double, so it is
+        good to far below :data:`CHECK_TOL` even where ``cond(jwI - A)`` is
+        ~1e9; the tolerance is :data:`CHECK_TOL` relative, with no allowance
+        for cancellation in ``C X``.
+        """
         N = w.size
         pick = set(np.linspace(0, N - 1, min(N, 4)).round().astype(int).tolist())
         mag = np.linalg.norm(G.reshape(N, -1), axis=1)
@@ -532,35 +659,57 @@ class FrequencyEvaluator:
         if finite.any():
             order = np.argsort(np.where(finite, mag, -1.0))[::-1]
             pick.update(order[:2].tolist())
+            small = order[finite[order]][-2:]
+            pick.update(small.tolist())
         light = self.poles[(np.abs(self.poles.imag) > 0)
                            & (np.abs(self.poles.real) < 0.05 * np.abs(self.poles))]
         if light.size:
             light = light[np.argsort(np.abs(light.real) / np.abs(light))][:npoints]
             for lam in light[:2]:
                 pick.add(int(np.argmin(np.abs(w - lam.imag))))
-        worst_ratio, err, tol_worst = -1.0, 0.0, 1e-10
+        worst_ratio, err, tol_worst = -1.0, 0.0, CHECK_TOL
         A, B, C = self._Ab, self._Bb, self._Cb           # exact similarity of A, B, C
         I = np.eye(self.n)
-        normB = np.linalg.norm(B) or 1.0
-        normC = np.linalg.norm(C)
+        ext = np.longdouble if _HAVE_LONG else float
+        pts, lus, Xs = [], [], []
         for i in sorted(pick):
-            M = 1j * w[i] * I - A
             try:
-                X = np.linalg.solve(M, B)
-            except np.linalg.LinAlgError:
+                lu = scipy.linalg.lu_factor(1j * w[i] * I - A, check_finite=False)
+                X = scipy.linalg.lu_solve(lu, B, check_finite=False)
+            except (np.linalg.LinAlgError, ValueError):
                 continue
-            Gd = C @ X + self.D
+            if np.all(np.isfinite(X)):
+                pts.append(i)
+                lus.append(lu)
+                Xs.append((X.real.astype(ext), X.imag.astype(ext)))
+        m = self.m
+        for _ in range(2):
+            # residual B - (jwI - A) X of all points, A X by one error-free product
+            if not pts:
+                break
+            hi = np.hstack([np.asarray(x, dtype=float) for X in Xs for x in X])
+            lo = np.hstack([np.asarray(x - np.asarray(x, dtype=float), dtype=float)
+                            for X in Xs for x in X])
+            AX = _dot_ext(A, hi) + _dot_ext(A, lo, 2)
+            for q, (i, lu) in enumerate(zip(pts, lus)):
+                Xr, Xi = Xs[q]
+                AXr, AXi = AX[:, 2 * q * m:(2 * q + 1) * m], AX[:, (2 * q + 1) * m:(2 * q + 2) * m]
+                wl = ext(w[i])
+                Rr = B - (-wl * Xi - AXr)
+                Ri = -(wl * Xr - AXi)
+                dX = scipy.linalg.lu_solve(lu, np.asarray(Rr, dtype=float)
+                                           + 1j * np.asarray(Ri, dtype=float), check_finite=False)
+                Xs[q] = (Xr + dX.real.astype(ext), Xi + dX.imag.astype(ext))
+        for q, i in enumerate(pts):
+            Xr, Xi = Xs[q]
+            Gd = (np.asarray(C.astype(ext) @ Xr, dtype=float)
+                  + 1j * np.asarray(C.astype(ext) @ Xi, dtype=float) + self.D)
             ref = np.linalg.norm(Gd)
             if not np.isfinite(ref) or ref == 0.0:
                 continue
             e = np.linalg.norm(G[i] - Gd) / ref
-            # forward-error level of any backward stable solve:
-            # eps * cond(jwI - A) * |C| |X| / |G|, cond estimated by |M| |X| / |B|
-            nX = np.linalg.norm(X)
-            bound = _EPS * np.linalg.norm(M) * nX / normB * max(normC * nX / ref, 1.0)
-            tol = 1e-10 + 100.0 * bound
-            if e / tol > worst_ratio:
-                worst_ratio, err, tol_worst = e / tol, e, tol
+            if not e <= worst_ratio * CHECK_TOL:
+                worst_ratio, err = e / CHECK_TOL, e
         return err, tol_worst, len(pick)
 
 
@@ -687,6 +836,60 @@ def _add_triangular(G, Tk, Bk, Ck, w):
         if info != 0:
             X = np.full((k, m), np.inf, dtype=complex)
         G[idx] += Ck @ X
+
+
+def _slices(M, axis, beta, count):
+    """Split ``M`` exactly into ``count`` slices of ``53 - beta`` bits each,
+    relative to the largest entry of each row (axis=1) or column (axis=0)."""
+    out = []
+    R = M.copy()
+    for _ in range(count):
+        mu = np.max(np.abs(R), axis=axis, keepdims=True)
+        pos = mu > 0
+        tau = np.where(pos, 2.0 ** np.ceil(np.log2(np.where(pos, mu, 1.0))), 1.0)
+        sigma = 0.75 * 2.0 ** beta * tau
+        S = (R + sigma) - sigma
+        out.append(S)
+        R = R - S
+    return out
+
+
+def _dot_ext(X, Y, count=4):
+    """``X @ Y`` of double matrices to ~1e-19 relative (of ``|X||Y|``), as long double.
+
+    Ozaki's error-free splitting: each factor is cut into slices short
+    enough that every slice product is exact in a double-precision BLAS
+    GEMM; the slice products are summed in long double.  Dropped slices
+    leave ~``2^-(count (53 - beta))`` relative, beta = (53 + log2 n) / 2.
+    """
+    X = np.asarray(X, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    ext = np.longdouble if _HAVE_LONG else float
+    k = X.shape[1]
+    acc = np.zeros((X.shape[0], Y.shape[1]), ext)
+    if k == 0 or acc.size == 0:
+        return acc
+    beta = int(np.ceil((53 + np.log2(max(k, 2))) / 2))
+    Xs = _slices(X, 1, beta, count)
+    Ys = _slices(Y, 0, beta, count)
+    for i in range(count):
+        for j in range(count - i):
+            acc += Xs[i] @ Ys[j]
+    return acc
+
+
+def _solve_batch(M, rhs):
+    """Solve ``M[j] x_j = rhs[j]`` for every j; zero where ``M[j]`` is singular."""
+    try:
+        return np.linalg.solve(M, rhs[:, :, None])[:, :, 0]
+    except np.linalg.LinAlgError:
+        out = np.zeros(rhs.shape, complex)
+        for j in range(M.shape[0]):
+            try:
+                out[j] = np.linalg.solve(M[j], rhs[j])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _bsize(T, i):
