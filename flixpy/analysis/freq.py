@@ -31,9 +31,13 @@ Algorithm (see ``docs/analysis.md``):
    in real arithmetic (a few element-wise passes and ONE matrix product each
    with the residues), clusters by their Laurent series
    ``sum_j C N^j B / (s - mu)^(j+1)`` (exact for Jordan blocks, as one more
-   matrix product), or by vectorized back substitution where that series
-   does not converge fast.  Cost linear in the number of frequencies,
-   memory bounded by the chunk size; chunks run on 2 threads.
+   matrix product), or where that series does not converge fast: small
+   clusters (<= :data:`SMALL_CLUSTER`, e.g. the rigid-body cluster) by the
+   closed-form entries of their triangular resolvent and one complex
+   product with the rank-one residues, larger ones by vectorized back
+   substitution.  Cost linear in the number of frequencies, memory bounded
+   by the chunk size; single-threaded (a 2-thread pool was slower on 2
+   cores next to the threaded BLAS).
 5. Accuracy check on every call against a dense solve refined in long
    double at ~8 frequencies, tolerance :data:`CHECK_TOL`;
    when it fails, the whole grid is recomputed with the backward-stable
@@ -42,7 +46,6 @@ Algorithm (see ``docs/analysis.md``):
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 import os
 
@@ -63,6 +66,9 @@ SPLIT_BOUND = 1.0e3
 #: :data:`MAX_CLUSTER` eigenvalues by splitting (the rest stays one block).
 VECTOR_CLUSTER = 24
 MAX_CLUSTER = 48
+#: Clusters up to this size are evaluated by their resolvent in closed form
+#: (see ``_add_small_triangular``): one complex product with the residues.
+SMALL_CLUSTER = 6
 #: Target number of complex elements of one chunk of work (memory bound).
 CHUNK_ELEMENTS = 40_000
 #: Laurent series of a cluster: used when radius < LAURENT_RATIO * distance
@@ -80,9 +86,9 @@ CHECK_TOL = 1e-9
 
 _HAVE_LONG = np.finfo(np.longdouble).eps < 1e-18      # x86-64 80-bit long double
 
-#: Worker threads for the evaluation chunks (numpy releases the GIL in the
-#: element-wise loops and small matrix products): at most 2.
-THREADS = min(2, os.cpu_count() or 1)
+#: Worker threads for the evaluation chunks: 1.  (A 2-thread pool was
+#: slower on 2 cores: BLAS threads and lock contention ate the gain.)
+THREADS = 1
 
 _EPS = np.finfo(float).eps
 
@@ -546,21 +552,17 @@ class FrequencyEvaluator:
         pm = p * m
         G = np.empty((N, pm), dtype=complex)
         laurent, tri = self._plan(w)
-        width = self._real_l.size + 2 * self._d0.size + laurent[2]
+        small = [cl for cl in tri if cl.k <= SMALL_CLUSTER]
+        tri = [cl for cl in tri if cl.k > SMALL_CLUSTER]
+        width = (self._real_l.size + 2 * self._d0.size + laurent[2]
+                 + sum(cl.small_W.shape[0] for cl in small))
         chunk = int(max(64, min(N, CHUNK_ELEMENTS // max(width, 1))))
-        starts = range(0, N, chunk)
-
-        def work(start):
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # single thread: on 2 cores the pool only added lock contention
+        # with the (threaded) BLAS, see benchmarks/README.md
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for start in range(0, N, chunk):
                 stop = min(N, start + chunk)
-                self._chunk(w[start:stop], laurent, G[start:stop])
-
-        if THREADS > 1 and len(starts) >= 4 * THREADS:
-            with ThreadPoolExecutor(THREADS) as pool:
-                list(pool.map(work, starts))
-        else:
-            for start in starts:
-                work(start)
+                self._chunk(w[start:stop], laurent, G[start:stop], small)
         G = G.reshape(N, p, m)
         for cl in tri:
             cl.add_triangular(G, w)
@@ -585,7 +587,7 @@ class FrequencyEvaluator:
             M[i, :Mi.shape[0]] = Mi
         return (np.array(mus), Jmax, len(mus) * Jmax, M.reshape(-1, self.p * self.m)), tri
 
-    def _chunk(self, wc, laurent, out):
+    def _chunk(self, wc, laurent, out, small=()):
         """Response of the simple poles and Laurent clusters into ``out`` (Nc, p*m)."""
         pm = self.p * self.m
         Nc = wc.size
@@ -625,6 +627,8 @@ class FrequencyEvaluator:
             gi -= R[:, :pm]
         out.real = gr
         out.imag = gi
+        for cl in small:
+            out += _small_resolvent(cl.T, 1j * wc).T @ cl.small_W
         mus, J, width, M = laurent
         if width:
             z = 1.0 / (1j * col - mus)                        # (Nc, clusters)
@@ -743,6 +747,7 @@ class _Cluster:
             moments.append((C @ P).ravel())
             bounds.append(normC * np.linalg.norm(P))
             P = Nmat @ P
+        self.small_W = _small_residues(T, B, C) if k <= SMALL_CLUSTER else None
         self.moments = np.array(moments)
         self.bounds = np.array(bounds)           # |C| |N^j B| >= |C N^j B|
         self._cache = {}
@@ -819,6 +824,9 @@ def _add_triangular(G, Tk, Bk, Ck, w):
     """G += Ck (jwI - Tk)^-1 Bk for upper triangular complex Tk."""
     k, m = Bk.shape
     s_all = 1j * w
+    if k <= SMALL_CLUSTER:
+        _add_small_triangular(G, Tk, Bk, Ck, s_all)
+        return
     if k <= VECTOR_CLUSTER:
         chunk = max(128, 65536 // (k * m))
         for start in range(0, w.size, chunk):
@@ -836,6 +844,51 @@ def _add_triangular(G, Tk, Bk, Ck, w):
         if info != 0:
             X = np.full((k, m), np.inf, dtype=complex)
         G[idx] += Ck @ X
+
+
+def _small_residues(Tk, Bk, Ck):
+    """Rank-one residues ``Ck[:, i] Bk[j, :]`` (i <= j) of a small cluster, (P, p*m)."""
+    k = Tk.shape[0]
+    return np.array([np.outer(Ck[:, i], Bk[j]).ravel()
+                     for i in range(k) for j in range(i, k)]).reshape(-1, Ck.shape[0] * Bk.shape[1])
+
+
+def _small_resolvent(Tk, s):
+    """Entries ``R_ij(s)``, i <= j, of ``(sI - Tk)^-1`` for small upper triangular Tk.
+
+    ``R_ii = z_i = 1 / (s - t_ii)`` and ``R_ij = z_i sum_{i<l<=j} t_il R_lj``
+    (back substitution on the identity, vectorized over the frequencies).
+    Returns an array (k(k+1)/2, len(s)), rows ordered as
+    :func:`_small_residues`.
+    """
+    k = Tk.shape[0]
+    pos = {}
+    for i in range(k):
+        for j in range(i, k):
+            pos[i, j] = len(pos)
+    R = np.empty((len(pos), s.size), dtype=complex)
+    for i in range(k - 1, -1, -1):
+        zi = R[pos[i, i]]
+        np.subtract(s, Tk[i, i], out=zi)
+        np.reciprocal(zi, out=zi)
+        for j in range(i + 1, k):
+            acc = Tk[i, i + 1] * R[pos[i + 1, j]]
+            for l in range(i + 2, j + 1):
+                acc += Tk[i, l] * R[pos[l, j]]
+            np.multiply(zi, acc, out=R[pos[i, j]])
+    return R
+
+
+def _add_small_triangular(G, Tk, Bk, Ck, s_all):
+    """G += Ck (sI - Tk)^-1 Bk, small upper triangular Tk, in closed form:
+    ``sum_{i<=j} R_ij(s) Ck[:, i] Bk[j, :]``, one complex matrix product."""
+    N = s_all.size
+    W = _small_residues(Tk, Bk, Ck)
+    Gf = G.reshape(N, -1)
+    chunk = 8192
+    for start in range(0, N, chunk):
+        R = _small_resolvent(Tk, s_all[start:start + chunk])
+        Gf[start:start + chunk] += R.T @ W
 
 
 def _slices(M, axis, beta, count):
