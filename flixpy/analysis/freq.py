@@ -37,7 +37,9 @@ Algorithm (see ``docs/analysis.md``):
    product with the rank-one residues, larger ones by vectorized back
    substitution.  Cost linear in the number of frequencies, memory bounded
    by the chunk size; single-threaded (a 2-thread pool was slower on 2
-   cores next to the threaded BLAS).
+   cores next to the threaded BLAS), and with ONE BLAS thread during
+   set-up and evaluation (``_one_blas_thread``: the products are too small
+   for OpenBLAS threads to pay; the previous count is restored).
 5. Accuracy check on every call against a dense solve refined in long
    double at ~8 frequencies, tolerance :data:`CHECK_TOL`;
    when it fails, the whole grid is recomputed with the backward-stable
@@ -46,8 +48,12 @@ Algorithm (see ``docs/analysis.md``):
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+import ctypes
 import os
+import re
+import threading
 
 import numpy as np
 import scipy.linalg
@@ -69,8 +75,10 @@ MAX_CLUSTER = 48
 #: Clusters up to this size are evaluated by their resolvent in closed form
 #: (see ``_add_small_triangular``): one complex product with the residues.
 SMALL_CLUSTER = 6
-#: Target number of complex elements of one chunk of work (memory bound).
-CHUNK_ELEMENTS = 40_000
+#: Target number of complex elements of one chunk of work (memory bound);
+#: with single-threaded BLAS (see ``_one_blas_thread``) larger chunks pay
+#: (T82: evaluation 33 ms at 40 000, 26 ms at 120 000).
+CHUNK_ELEMENTS = 120_000
 #: Laurent series of a cluster: used when radius < LAURENT_RATIO * distance
 #: to the grid, with at most LAURENT_MAX_TERMS terms, truncated when the
 #: bound of every further computed term is below LAURENT_TOL * largest term.
@@ -91,6 +99,62 @@ _HAVE_LONG = np.finfo(np.longdouble).eps < 1e-18      # x86-64 80-bit long doubl
 THREADS = 1
 
 _EPS = np.finfo(float).eps
+
+
+# ---------------------------------------------------------------------------
+# BLAS threads.  Every product here is small (n ~ 100, a few columns or a
+# chunk of a few hundred rows): a threaded OpenBLAS spends more on waking and
+# synchronizing its threads than on the arithmetic (T82 on 2 cores: 29 ms of
+# _dot_ext, 19 ms of LU solves vs 5 ms and 0.6 ms single-threaded; total
+# ~110 ms vs ~65 ms).  The engine therefore runs with one BLAS thread,
+# restoring the previous count afterwards (OpenBLAS only; a no-op elsewhere).
+_BLAS_LOCK = threading.Lock()
+_BLAS_STATE = {"libs": None, "depth": 0, "saved": ()}
+
+
+def _blas_setters():
+    """``openblas_set_num_threads_local`` of every loaded OpenBLAS (cached)."""
+    libs = _BLAS_STATE["libs"]
+    if libs is not None:
+        return libs
+    libs = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = sorted(set(re.findall(r"(/\S*openblas\S*\.so\S*)", fh.read())))
+        for path in paths:
+            try:
+                fn = ctypes.CDLL(path).openblas_set_num_threads_local
+            except (OSError, AttributeError):
+                continue
+            fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_int]
+            libs.append(fn)
+    except OSError:
+        libs = []
+    _BLAS_STATE["libs"] = libs
+    return libs
+
+
+@contextmanager
+def _one_blas_thread():
+    """Run the block with one OpenBLAS thread (re-entrant, thread-safe)."""
+    if os.environ.get("FLIXPY_BLAS_THREADS") == "keep":
+        yield
+        return
+    with _BLAS_LOCK:
+        if _BLAS_STATE["depth"] == 0:
+            fns = _blas_setters()
+            _BLAS_STATE["saved"] = tuple((fn, fn(1)) for fn in fns)
+        _BLAS_STATE["depth"] += 1
+    try:
+        yield
+    finally:
+        with _BLAS_LOCK:
+            _BLAS_STATE["depth"] -= 1
+            if _BLAS_STATE["depth"] == 0:
+                for fn, old in _BLAS_STATE["saved"]:
+                    if old > 1:
+                        fn(old)
+                _BLAS_STATE["saved"] = ()
 
 
 def default_grid() -> np.ndarray:
@@ -179,6 +243,10 @@ class FrequencyEvaluator:
     """
 
     def __init__(self, A, B, C, D):
+        with _one_blas_thread():
+            self._setup(A, B, C, D)
+
+    def _setup(self, A, B, C, D):
         D = _as_real("D", D)
         p, m = D.shape
         A = np.asarray(A, dtype=float)
@@ -498,6 +566,10 @@ class FrequencyEvaluator:
             If ``omega`` holds NaN or infinity, or a frequency is a pole of
             the system (the response is infinite there).
         """
+        with _one_blas_thread():
+            return self._response(omega, check)
+
+    def _response(self, omega, check):
         w = _check_omega(omega)
         N = w.size
         if self.n == 0:
