@@ -800,6 +800,40 @@ Block #, from Input #, Gain
 ..............................
 Outpt #, from Block #, Gain
   1  1  1.0"""
+# The 30 outputs of the plant and of the closed-loop system (the seed's list),
+# used by three interconnection templates below.
+_PLANT_OUTPUTS = """Definitions of Outputs = 30
+Roll Attitude (phi) (radians)
+Roll Rate (p-body) (rad/sec)
+Pitch Attitude (thet) (radians)
+Pitch Rate (q-body) (rad/sec)
+Yaw Attitude (psi) (radians)
+Yaw Rate (r-body) (rad/sec)
+Angle of attack, alfa, (radian)
+Angle of sideslip, beta, (radian)
+Change in Altitude, delta-h, (feet)
+Forward Acceleration (V-dot) (ft/sec)
+Cross Range Velocity (Vcr) (ft/sec)
+Rate-Gyro # 1, Roll Rate (Body) (rad/sec)
+Rate-Gyro # 2, Pitch Rate (Body) (rad/sec)
+Rate-Gyro # 3, Yaw Rate (Body) (rad/sec)
+Accelerom # 1, (along Y), (ft/sec^2) Translat. Accelerat.
+Accelerom # 2, (along Z), (ft/sec^2) Translat. Accelerat.
+Alpha Sensed at Vane # 1 (radian)
+Beta Sensed at Vane # 1 (radian)
+Engine #1 Pitch Deflection dy-1 (rad)
+Engine #2 Pitch Deflection dy-2 (rad)
+Engine #3 Pitch Deflection dy-3 (rad)
+Engine #4 Pitch Deflection dy-4 (rad)
+Engine #5 Pitch Deflection dy-5 (rad)
+Engine #6 Pitch Deflection dy-6 (rad)
+Engine #1 Yaw Deflection dz-1 (rad)
+Engine #2 Yaw Deflection dz-2 (rad)
+Engine #3 Yaw Deflection dz-3 (rad)
+Engine #4 Yaw Deflection dz-4 (rad)
+Engine #5 Yaw Deflection dz-5 (rad)
+Engine #6 Yaw Deflection dz-6 (rad)"""
+
 
 _PLANT = """INTERCONNECTION OF SYSTEMS .....
 Plant Model at T=@T@ sec, Vehicle/ Actuators
@@ -911,37 +945,7 @@ Yaw Actuator Command, Engine # 4 (rad)
 Yaw Actuator Command, Engine # 5 (rad)
 Yaw Actuator Command, Engine # 6 (rad)
 Wind-Gust Velocity (ft/sec)
-Definitions of Outputs = 30
-Roll Attitude (phi) (radians)
-Roll Rate (p-body) (rad/sec)
-Pitch Attitude (thet) (radians)
-Pitch Rate (q-body) (rad/sec)
-Yaw Attitude (psi) (radians)
-Yaw Rate (r-body) (rad/sec)
-Angle of attack, alfa, (radian)
-Angle of sideslip, beta, (radian)
-Change in Altitude, delta-h, (feet)
-Forward Acceleration (V-dot) (ft/sec)
-Cross Range Velocity (Vcr) (ft/sec)
-Rate-Gyro # 1, Roll Rate (Body) (rad/sec)
-Rate-Gyro # 2, Pitch Rate (Body) (rad/sec)
-Rate-Gyro # 3, Yaw Rate (Body) (rad/sec)
-Accelerom # 1, (along Y), (ft/sec^2) Translat. Accelerat.
-Accelerom # 2, (along Z), (ft/sec^2) Translat. Accelerat.
-Alpha Sensed at Vane # 1 (radian)
-Beta Sensed at Vane # 1 (radian)
-Engine #1 Pitch Deflection dy-1 (rad)
-Engine #2 Pitch Deflection dy-2 (rad)
-Engine #3 Pitch Deflection dy-3 (rad)
-Engine #4 Pitch Deflection dy-4 (rad)
-Engine #5 Pitch Deflection dy-5 (rad)
-Engine #6 Pitch Deflection dy-6 (rad)
-Engine #1 Yaw Deflection dz-1 (rad)
-Engine #2 Yaw Deflection dz-2 (rad)
-Engine #3 Yaw Deflection dz-3 (rad)
-Engine #4 Yaw Deflection dz-4 (rad)
-Engine #5 Yaw Deflection dz-5 (rad)
-Engine #6 Yaw Deflection dz-6 (rad)
+@PLANT_OUTPUTS@
 INTERCONNECTION OF SYSTEMS .....
 Plant Model at T=@T@ sec, Vehicle/ Actuators/ TVC
 ! Combines the Vehicle with Actuators, TVC and Wind-Gust
@@ -961,37 +965,7 @@ Roll TVC Demand from Flight Control
 Pitch TVC Demand from Flight Control
 Yaw TVC Demand from Flight Control
 Wind-Gust Velocity
-Definitions of Outputs = 30
-Roll Attitude (phi) (radians)
-Roll Rate (p-body) (rad/sec)
-Pitch Attitude (thet) (radians)
-Pitch Rate (q-body) (rad/sec)
-Yaw Attitude (psi) (radians)
-Yaw Rate (r-body) (rad/sec)
-Angle of attack, alfa, (radian)
-Angle of sideslip, beta, (radian)
-Change in Altitude, delta-h, (feet)
-Forward Acceleration (V-dot) (ft/sec)
-Cross Range Velocity (Vcr) (ft/sec)
-Rate-Gyro # 1, Roll Rate (Body) (rad/sec)
-Rate-Gyro # 2, Pitch Rate (Body) (rad/sec)
-Rate-Gyro # 3, Yaw Rate (Body) (rad/sec)
-Accelerom # 1, (along Y), (ft/sec^2) Translat. Accelerat.
-Accelerom # 2, (along Z), (ft/sec^2) Translat. Accelerat.
-Alpha Sensed at Vane # 1 (radian)
-Beta Sensed at Vane # 1 (radian)
-Engine #1 Pitch Deflection dy-1 (rad)
-Engine #2 Pitch Deflection dy-2 (rad)
-Engine #3 Pitch Deflection dy-3 (rad)
-Engine #4 Pitch Deflection dy-4 (rad)
-Engine #5 Pitch Deflection dy-5 (rad)
-Engine #6 Pitch Deflection dy-6 (rad)
-Engine #1 Yaw Deflection dz-1 (rad)
-Engine #2 Yaw Deflection dz-2 (rad)
-Engine #3 Yaw Deflection dz-3 (rad)
-Engine #4 Yaw Deflection dz-4 (rad)
-Engine #5 Yaw Deflection dz-5 (rad)
-Engine #6 Yaw Deflection dz-6 (rad)"""
+@PLANT_OUTPUTS@"""
 
 _LOOPS = """INTERCONNECTION OF SYSTEMS .....
 Open-Loop System at T=@T@ sec
@@ -1046,37 +1020,7 @@ Roll Attitude Command (rad)
 Pitch Attitude Command (rad)
 Yaw Attitude Command (rad)
 Wind-Gust Velocity Disturbance (ft/sec)
-Definitions of Outputs = 30
-Roll Attitude (phi) (radians)
-Roll Rate (p-body) (rad/sec)
-Pitch Attitude (thet) (radians)
-Pitch Rate (q-body) (rad/sec)
-Yaw Attitude (psi) (radians)
-Yaw Rate (r-body) (rad/sec)
-Angle of attack, alfa, (radian)
-Angle of sideslip, beta, (radian)
-Change in Altitude, delta-h, (feet)
-Forward Acceleration (V-dot) (ft/sec)
-Cross Range Velocity (Vcr) (ft/sec)
-Rate-Gyro # 1, Roll Rate (Body) (rad/sec)
-Rate-Gyro # 2, Pitch Rate (Body) (rad/sec)
-Rate-Gyro # 3, Yaw Rate (Body) (rad/sec)
-Accelerom # 1, (along Y), (ft/sec^2) Translat. Accelerat.
-Accelerom # 2, (along Z), (ft/sec^2) Translat. Accelerat.
-Alpha Sensed at Vane # 1 (radian)
-Beta Sensed at Vane # 1 (radian)
-Engine #1 Pitch Deflection dy-1 (rad)
-Engine #2 Pitch Deflection dy-2 (rad)
-Engine #3 Pitch Deflection dy-3 (rad)
-Engine #4 Pitch Deflection dy-4 (rad)
-Engine #5 Pitch Deflection dy-5 (rad)
-Engine #6 Pitch Deflection dy-6 (rad)
-Engine #1 Yaw Deflection dz-1 (rad)
-Engine #2 Yaw Deflection dz-2 (rad)
-Engine #3 Yaw Deflection dz-3 (rad)
-Engine #4 Yaw Deflection dz-4 (rad)
-Engine #5 Yaw Deflection dz-5 (rad)
-Engine #6 Yaw Deflection dz-6 (rad)"""
+@PLANT_OUTPUTS@"""
 
 
 # --------------------------------------------------------------------------------------------
@@ -1249,7 +1193,8 @@ def analysis_inp(t: int, lox_damping: float | None = None) -> str:
     c = condition(t)
     vt = vehicle_title(t, False)
     when = "at T=82 sec (Max-Q)" if t == 82 else f"at T={t} sec{TAGS.get(t, '')}"
-    sub = lambda s: s.replace("@VT@", vt).replace("@T@", str(t))   # noqa: E731
+    sub = lambda s: (s.replace("@PLANT_OUTPUTS@", _PLANT_OUTPUTS)        # noqa: E731
+                     .replace("@VT@", vt).replace("@T@", str(t)))
     L = ["BATCH MODE INSTRUCTIONS",
          f"Batch for preparing the Space-Plane Launch Vehicle Models at T={t} sec",
          "! This batch set creates Space Plane Simulation and Analysis models",
