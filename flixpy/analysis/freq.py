@@ -101,6 +101,20 @@ THREADS = 1
 _EPS = np.finfo(float).eps
 
 
+def _split(trsyl, T, i, j):
+    """Sylvester solution X of ``T11 X - X T22 = -T12`` that decouples the
+    leading block ``T[i:j, i:j]`` from ``T[j:, j:]`` (Bavely-Stewart), or
+    None when LAPACK fails or ``max|X|`` exceeds :data:`SPLIT_BOUND` (an
+    ill-conditioned split).  ``trsyl`` is ``lapack.dtrsyl`` (real Schur form)
+    or ``lapack.ztrsyl`` (complex)."""
+    X, scale, info = trsyl(T[i:j, i:j], T[j:, j:], -T[i:j, j:], isgn=-1)
+    if info < 0 or not scale > 0:
+        return None
+    X = X / scale
+    xmax = np.max(np.abs(X)) if X.size else 0.0
+    return X if np.isfinite(xmax) and xmax <= SPLIT_BOUND else None
+
+
 # ---------------------------------------------------------------------------
 # BLAS threads.  Every product here is small (n ~ 100, a few columns or a
 # chunk of a few hundred rows): a threaded OpenBLAS spends more on waking and
@@ -311,14 +325,8 @@ class FrequencyEvaluator:
                 if j - i >= MAX_CLUSTER:
                     j = n          # stop splitting: the rest is one block
                     break
-                X, scale, info = lapack.dtrsyl(T[i:j, i:j], T[j:, j:],
-                                               -T[i:j, j:], isgn=-1)
-                ok = info >= 0 and scale > 0
-                if ok:
-                    X = X / scale
-                    xmax = np.max(np.abs(X)) if X.size else 0.0
-                    ok = bool(np.isfinite(xmax) and xmax <= SPLIT_BOUND)
-                if ok:
+                X = _split(lapack.dtrsyl, T, i, j)
+                if X is not None:
                     # Y = [[I, X], [0, I]]:  Y^-1 T Y = diag(T11, T22)
                     Bs[i:j] -= X @ Bs[j:]
                     Cs[:, j:] += Cs[:, i:j] @ X
@@ -863,13 +871,8 @@ def _split_complex(T, B, C):
     while i < n:
         j = i + 1
         while j < n:
-            X, scale, info = lapack.ztrsyl(T[i:j, i:j], T[j:, j:], -T[i:j, j:], isgn=-1)
-            ok = info >= 0 and scale > 0
-            if ok:
-                X = X / scale
-                xmax = np.max(np.abs(X)) if X.size else 0.0
-                ok = bool(np.isfinite(xmax) and xmax <= SPLIT_BOUND)
-            if ok:
+            X = _split(lapack.ztrsyl, T, i, j)
+            if X is not None:
                 B[i:j] -= X @ B[j:]
                 C[:, j:] += C[:, i:j] @ X
                 T[i:j, j:] = 0.0
