@@ -168,3 +168,23 @@ def test_requirements_pass_and_fail_as_the_closed_form_says(run, tmp_path, capsy
     req = [l for l in gm_ax.get_lines() if l.get_gid() == "requirement"]
     assert [l.get_xdata()[0] for l in req] == [12.0]
     assert (tmp_path / "gain_loop1.png").exists()
+
+
+def test_the_report_has_a_section_for_the_results(tmp_path):
+    """flixpy report on a folder with a systems file and a dispersion results file: the
+    condition's page as before (the results file is not taken for a systems file) and a
+    dispersion section with the statistics and the loop's chart."""
+    loop = LOOP.replace("Loop of Three Lags", "Open-Loop System at T=1 sec")
+    (tmp_path / "loop.Inp").write_text(loop)
+    (tmp_path / "gain.Inp").write_text(DISPERSION.format(n=12).replace(
+        "Loop of Three Lags", "Open-Loop System at T=1 sec"))
+    for argv in (["run", "-q", str(tmp_path / "loop.Inp")],
+                 ["dispersions", str(tmp_path / "gain.Inp"), "-w", "1", "-q", "--no-plots"],
+                 ["report", str(tmp_path), "-o", str(tmp_path / "report.html")]):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 0, argv
+    page = (tmp_path / "report.html").read_text()
+    assert "<h2 id='dispersions'>Dispersion analyses</h2>" in page
+    assert "Dispersion analysis &#x27;Loop Gain Dispersion&#x27;" in page
+    assert page.count("data:image/png;base64,") >= 2       # the condition's charts and ours

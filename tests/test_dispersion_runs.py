@@ -105,3 +105,40 @@ def test_a_killed_worker_loses_only_its_cases(tmp_path):
         alone = evaluate(j, k)
         assert np.array_equal(a.margins[k], alone.margins[0], equal_nan=True)
         assert np.array_equal(a.values[k], alone.values)
+
+
+def test_a_case_that_cannot_be_built_is_recorded_with_its_message(tmp_path):
+    """LOX slosh masses drawn on both sides of zero: the cases with a negative mass fail with
+    the parameter's message (NaN margins, every requirement FAIL), the others are analysed,
+    the run completes and the summary counts the failures by message."""
+    from flixpy.analysis.dispersion_stats import summary_text
+
+    (tmp_path / "neg.Inp").write_text(f"""DISPERSION ANALYSIS ........
+Negative Masses
+Input File          : {T82}
+System to Analyse   : Open-Loop System at T=82 sec
+Number of Cases     : 8
+Base Seed           : 3
+Requirements File   : {ROOT / 'examples/Space_Plane/requirements.toml'}
+Frequency Points    : 1000
+flight vehicle  slosh LOX mass       : uniform -12400 -12000
+""")
+    j = load_job(tmp_path / "neg.Inp")
+    with LocalExecutor(1) as ex:
+        stats = run(j, tmp_path / "neg.h5", ex)
+    res = read_results(tmp_path / "neg.h5")
+    mass = res.values[::3, 0]
+    bad = mass <= 0
+    assert 0 < bad.sum() < 8 and stats.failed == bad.sum() and res.done.all()
+    for k in range(8):
+        rows = slice(3 * k, 3 * k + 3)
+        assert bool(res.failed[3 * k]) == bad[k]
+        if bad[k]:
+            assert "slosh LOX mass" in res.error[3 * k] and "must be positive" in res.error[3 * k]
+            assert np.isnan(res.margins[rows]).all()
+            assert (res.passed[rows][res.passed[rows] >= 0] == 0).all()
+            assert (res.passed[rows] == 0).any()
+        else:
+            assert res.error[3 * k] == "" and np.isfinite(res.margin("pm_deg")[rows]).all()
+    text = summary_text(res)
+    assert f"failed: {bad.sum()} cases" in text and "must be positive" in text

@@ -52,17 +52,48 @@ PRINTED = [
     ("actuator", "TVC Actuator", "Kact", 90.0),
     ("actuator", None, "Kfb", 0.403),
     ("actuator", None, "bandwidth", 1.5 * 90.0 * 0.403),
-    ("transfer functions", FCS, "gain Km_q", -1.7160),
-    ("transfer functions", FCS, "block 2 from input 5", -1.7160),
-    ("transfer functions", FCS, "block 4 from block 9", 1.3615),
-    ("transfer functions", FCS, "output 3 from block 7", 1.0),
-    ("transfer functions", FCS, "block 3 numer 2", 0.221),
-    ("transfer functions", FCS, "block 2 denom 2", 7.2688),
+    # the flight control system's numbers, read from the file's text here (the tuner sets them)
+    ("transfer functions", FCS, "gain Km_q", lambda t: wiring(t, "Input", 2, 5, "Km_q")),
+    ("transfer functions", FCS, "block 2 from input 5", lambda t: wiring(t, "Input", 2, 5)),
+    ("transfer functions", FCS, "block 4 from block 9", lambda t: wiring(t, "Block", 4, 9)),
+    ("transfer functions", FCS, "output 3 from block 7", lambda t: wiring(t, "Outpt", 3, 7)),
+    ("transfer functions", FCS, "block 3 numer 2", lambda t: coefficient(t, 3, "Numer", 2)),
+    ("transfer functions", FCS, "block 2 denom 2", lambda t: coefficient(t, 2, "Denom", 2)),
 ]
+
+
+def fcs_text(text):
+    start = text.index("\n" + FCS + "\n")
+    return text[start:text.index("INTERCONNECTION OF SYSTEMS", start)]
+
+
+def wiring(text, section, to, src, label=None):
+    """The gain of the wiring line 'to src gain [label]' in the FCS section named
+    'Block #, from Input #' / 'Block #, from Block #' / 'Outpt #, from Block #'."""
+    body = fcs_text(text)
+    head = {"Input": "Block #, from Input #", "Block": "Block #, from Block #",
+            "Outpt": "Outpt #, from Block #"}[section]
+    lines = body[body.index(head):].splitlines()[1:]
+    for line in lines:
+        parts = line.split()
+        if len(parts) < 3 or not parts[0].isdigit():
+            break
+        if (int(parts[0]), int(parts[1])) == (to, src) and (label is None or parts[3:4] == [label]):
+            return float(parts[2])
+    raise AssertionError("no such line")
+
+
+def coefficient(text, block, which, j):
+    body = fcs_text(text)
+    at = body.index(f"TF. Block # {block} ")
+    line = next(l for l in body[at:].splitlines() if l.startswith(which))
+    return float(line.split()[j])
 
 
 @pytest.mark.parametrize("kind,title,field,printed", PRINTED)
 def test_a_field_reads_the_number_printed_in_the_file(rb, kind, title, field, printed):
+    if callable(printed):
+        printed = printed(T82.read_text())
     p = resolve(rb.inp, kind, title, field)
     d = rb.inp.find(p.cls, p.title)
     assert p.get(d) == pytest.approx(printed, rel=1e-12)
