@@ -43,6 +43,10 @@ def test_the_oracle_calls_findings_findings(tmp_path, err, kind):
 
 def test_the_oracle_refuses_exit_0_without_finite_outputs(tmp_path):
     assert fuzz.classify(0, "", "X.Inp", tmp_path).kind == "nonfinite"      # nothing written
+    # unless the run said the file has nothing to run (only a dispersion analysis)
+    said = "X.Inp: nothing to run (no batch and no dataset that makes a system: dispersion)\n"
+    assert fuzz.classify(0, said, "X.Inp", tmp_path).kind == "ok"
+    assert fuzz.classify(0, said.replace("X.Inp", "Y.Inp"), "X.Inp", tmp_path).kind == "nonfinite"
     assert fuzz.classify(2, "", "X.Inp", tmp_path).kind == "exit"
 
 

@@ -387,6 +387,8 @@ def classify(code, err: str, name: str, folder: Path) -> Outcome:
     noisy = [l for l in others if re.search(r"Warning|Error\b|error:|illegal value|\*\*", l)]
     if noisy:
         return Outcome("noise", noisy[0])
+    if code == 0 and f"{name}: nothing to run (" in err:
+        return Outcome("ok", "nothing to run: no dataset that makes a system (a dispersion file)")
     if code == 0:
         return _check_outputs(folder, name)
     if code != 1:
