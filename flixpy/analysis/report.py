@@ -37,6 +37,7 @@ from ..systems_file import load
 from ..transaction import Transaction, check_folder
 from . import plots
 from .dispersion_plots import report_section as dispersion_section
+from .dispersion_results import is_results_file
 from .loops import loop_name, loop_response
 from .sim import is_angle_label, label_in_degrees, modes, pulse, simulate, stability, step, time_grid
 
@@ -88,6 +89,8 @@ def find_conditions(folder, log: Callable[[str], None] = _quiet) -> list[Conditi
                    and p.is_file())
     out: list[Condition] = []
     for path in files:
+        if is_results_file(path):
+            continue                      # a dispersion run's results: dispersion_section
         try:
             sf = load(path)
         except UnreadableFileError as exc:
