@@ -14,6 +14,7 @@ from pathlib import Path
 
 import click
 
+from .cli_common import OutputFile, check_output, log, require_option
 from .errors import FlixpyError
 
 __all__ = ["dispersions", "Progress"]
@@ -62,9 +63,6 @@ def _executor(workers, scheduler):
     from .dispersion.executors import DaskExecutor, LocalExecutor
 
     if scheduler:
-        if workers:
-            raise click.UsageError("--workers and --scheduler exclude each other (the cluster "
-                                   "has its own workers)")
         return DaskExecutor(scheduler)
     return LocalExecutor(workers)
 
@@ -94,8 +92,7 @@ def _one_case(job, k, systems, quiet):
     save(sf, systems)
     click.echo(f"{systems}: the systems of case {k}")
     if not quiet:
-        click.echo(f"dispersions: case {k} rebuilt and analysed ({res.seconds[0] + res.seconds[1]:.2f} s)",
-                   err=True)
+        log(f"dispersions: case {k} rebuilt and analysed ({res.seconds[0] + res.seconds[1]:.2f} s)")
 
 
 @click.command(name="dispersions")
@@ -108,19 +105,18 @@ def _one_case(job, k, systems, quiet):
               help="Local worker processes (default: all cores).")
 @click.option("--scheduler", metavar="ADDRESS",
               help="Run on a Dask distributed cluster (e.g. tcp://host:8786) instead of local workers.")
-@click.option("--require", "require", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help="Requirements file (TOML), in place of the file's 'Requirements File'.")
+@require_option("Requirements file (TOML), in place of the file's 'Requirements File'.")
 @click.option("--grid", "n_grid", type=click.IntRange(min=100), metavar="N",
               help="Frequency points of the margins' grid (log-spaced 1e-3..1e3 rad/s), in place "
                    "of the file's 'Frequency Points' (default: the margins' default grid).")
-@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path),
-              help="Results file (HDF5); default FILE_results.h5 beside FILE.")
+@click.option("--out", "-o", type=OutputFile((".h5", ".hdf5"), "results file"), metavar="FILE",
+              help="Results file (HDF5, .h5); default FILE_results.h5 beside FILE.")
 @click.option("--plots", type=click.Path(file_okay=False, path_type=Path), metavar="FOLDER",
               help="Folder for the PNG charts; default beside FILE.")
 @click.option("--no-plots", is_flag=True, help="No charts.")
 @click.option("--case", "case", type=click.IntRange(min=0), metavar="K",
               help="Rebuild and analyse case K only, and write its systems file.")
-@click.option("--systems", "-s", type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--systems", "-s", type=OutputFile((".h5", ".qdr"), "systems file"), metavar="FILE",
               help="With --case: the systems file to write (.h5 or .Qdr); default FILE_caseK.h5.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_grid, out, plots,
@@ -144,28 +140,32 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
 
     if systems is not None and case is None:
         raise click.UsageError("--systems needs --case")
+    if workers and scheduler:
+        raise click.UsageError("--workers and --scheduler exclude each other (the cluster has its "
+                               "own workers)")
     job = load_job(file, title=dataset, requirements=require, n_cases=n_cases, seed=seed,
                    n_frequencies=n_grid)
     if case is not None:
-        _one_case(job, case, systems or _default(file, f"_case{case}.h5"), quiet)
+        target = systems or _default(file, f"_case{case}.h5")
+        check_output(target, "")
+        _one_case(job, case, target, quiet)
         return
     out = out or _default(file, "_results.h5")
+    check_output(out, " (give --out a path in a writable folder)")
     if plots is not None and not no_plots and not plots.is_dir() and not plots.parent.is_dir():
         raise FlixpyError(f"--plots {plots}: cannot create this folder: {plots.parent} "
                           "does not exist")
     executor = _executor(workers, scheduler)
     if not quiet:
-        click.echo(f"dispersions: {job.n_cases} cases of {job.system} "
-                   f"({len(job.plan.lines)} parameters, {len(job.loops)} loops) on "
-                   f"{executor.workers} {'Dask' if scheduler else 'local'} workers", err=True)
+        log(f"dispersions: {job.n_cases} cases of {job.system} ({len(job.plan.lines)} parameters, "
+            f"{len(job.loops)} loops) on {executor.workers} {'Dask' if scheduler else 'local'} workers")
     try:
         stats = run(job, out, executor, progress=Progress(job.n_cases, quiet=quiet))
     finally:
         executor.close()
     if stats.grid_check:
-        click.echo(f"dispersions: warning: on the {len(job.omega)}-point grid the nominal case's "
-                   "margins differ from the default grid's: " + "; ".join(stats.grid_check)
-                   + " (use a finer --grid)", err=True)
+        log(f"dispersions: warning: on the {len(job.omega)}-point grid the nominal case's margins "
+            "differ from the default grid's: " + "; ".join(stats.grid_check) + " (use a finer --grid)")
     res = read_results(out)
     loop_stats = summarize(res)
     click.echo(summary_text(res, loop_stats))
@@ -180,6 +180,6 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
         for p in write_plots(res, plots or file.parent, prefix=file.stem):
             click.echo(str(p))
     if not quiet:
-        click.echo("dispersions: " + stats.text(), err=True)
+        log("dispersions: " + stats.text())
     if any(r.failures for ls in loop_stats for r in ls.requirements):
         sys.exit(1)

@@ -38,7 +38,7 @@ Algorithm (see ``docs/analysis.md``):
    substitution.  Cost linear in the number of frequencies, memory bounded
    by the chunk size; single-threaded (a 2-thread pool was slower on 2
    cores next to the threaded BLAS), and with ONE BLAS thread during
-   set-up and evaluation (``_one_blas_thread``, with threadpoolctl: the
+   set-up and evaluation (``one_blas_thread``, with threadpoolctl: the
    products are too small for BLAS threads to pay; the previous count is
    restored).
 5. Accuracy check on every call against a dense solve refined in long
@@ -62,21 +62,26 @@ from threadpoolctl import ThreadpoolController
 from ..errors import FlixpyError
 
 __all__ = ["default_grid", "freq_response", "system_freq_response",
-           "FrequencyEvaluator", "FreqInfo", "SPLIT_BOUND", "CHECK_TOL"]
+           "FrequencyEvaluator", "FreqInfo", "SPLIT_BOUND", "CHECK_TOL", "one_blas_thread"]
 
 #: Largest accepted ``max|X|`` of a Sylvester solution when splitting a
 #: cluster off the Schur form (Bavely-Stewart bound).
 SPLIT_BOUND = 1.0e3
 #: Clusters larger than this are solved per frequency with LAPACK instead of
 #: vectorized back substitution; a cluster never grows beyond
-#: :data:`MAX_CLUSTER` eigenvalues by splitting (the rest stays one block).
-VECTOR_CLUSTER = 24
+#: :data:`MAX_CLUSTER` eigenvalues by splitting (the rest stays one block,
+#: as does the whole matrix in the Schur fallback).  The same back
+#: substitution either way; vectorized over the frequencies it costs fewer
+#: Python calls up to this size with one BLAS thread (the 91-state Schur
+#: fallback of the T20 roll loop, 46 405 frequencies: 0.36 s against 0.82 s
+#: per frequency; the solutions agree to 6e-12).
+VECTOR_CLUSTER = 128
 MAX_CLUSTER = 48
 #: Clusters up to this size are evaluated by their resolvent in closed form
 #: (see ``_add_small_triangular``): one complex product with the residues.
 SMALL_CLUSTER = 6
 #: Target number of complex elements of one chunk of work (memory bound);
-#: with single-threaded BLAS (see ``_one_blas_thread``) larger chunks pay
+#: with single-threaded BLAS (see ``one_blas_thread``) larger chunks pay
 #: (T82: evaluation 33 ms at 40 000, 26 ms at 120 000).
 CHUNK_ELEMENTS = 120_000
 #: Laurent series of a cluster: used when radius < LAURENT_RATIO * distance
@@ -128,8 +133,10 @@ _BLAS_STATE = {"controller": None, "depth": 0, "limiter": None}
 
 
 @contextmanager
-def _one_blas_thread():
-    """Run the block with one BLAS thread (re-entrant, thread-safe)."""
+def one_blas_thread():
+    """Run the block with one BLAS thread (re-entrant, thread-safe): the
+    engine's own calls do; a caller making many small evaluations enters it
+    once around them, so the inner ones cost a counter."""
     if os.environ.get("FLIXPY_BLAS_THREADS") == "keep":
         yield
         return
@@ -235,7 +242,7 @@ class FrequencyEvaluator:
     """
 
     def __init__(self, A, B, C, D):
-        with _one_blas_thread():
+        with one_blas_thread():
             self._setup(A, B, C, D)
 
     def _setup(self, A, B, C, D):
@@ -554,7 +561,7 @@ class FrequencyEvaluator:
             If ``omega`` holds NaN or infinity, or a frequency is a pole of
             the system (the response is infinite there).
         """
-        with _one_blas_thread():
+        with one_blas_thread():
             return self._response(omega, check)
 
     def _response(self, omega, check):
@@ -821,7 +828,9 @@ class _Cluster:
         if key in self._cache:
             return self._cache[key]
         j = np.arange(self.bounds.size)
-        with np.errstate(over="ignore", divide="ignore", under="ignore"):
+        # a zero bound times an overflowing power is NaN: no usable Laurent
+        # series on this grid (the max below is then not finite)
+        with np.errstate(over="ignore", divide="ignore", under="ignore", invalid="ignore"):
             t = self.bounds * np.exp(-(j + 1) * np.log(dist))
         lead = np.max(t)
         J = None
