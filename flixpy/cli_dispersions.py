@@ -144,7 +144,7 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
         raise click.UsageError("--workers and --scheduler exclude each other (the cluster has its "
                                "own workers)")
     job = load_job(file, title=dataset, requirements=require, n_cases=n_cases, seed=seed,
-                   n_frequencies=n_grid)
+                   n_frequencies=n_grid, hint=" with --dataset")
     if case is not None:
         target = systems or _default(file, f"_case{case}.h5")
         check_output(target, "")
@@ -170,6 +170,8 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
     loop_stats = summarize(res)
     click.echo(summary_text(res, loop_stats))
     click.echo("")
+    click.echo("Every case's values and margins are in the results file; --case K rebuilds case K."
+               + ("" if res.check_keys else " No requirements were checked: give a file with --require."))
     click.echo(f"{out}: {res.n_cases} cases x {len(res.loops)} loops")
     if not no_plots:
         from .analysis.dispersion_plots import write_plots

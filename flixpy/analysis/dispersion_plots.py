@@ -127,9 +127,14 @@ def write_plots(res: Results, folder, prefix: str) -> list[Path]:
     return out
 
 
-def _png64(fig) -> str:
+def _svg64(fig) -> str:
+    """The figure as base64 SVG for the page, as the report draws its charts (text as
+    text, fixed ids, no date)."""
+    import matplotlib
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png")
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "flixpy"}):
+        fig.savefig(buf, format="svg", metadata={"Date": None})
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -150,5 +155,5 @@ def report_section(folder) -> str:
         out.append(f"<pre>{html.escape(summary_text(res))}</pre>")
         for i in range(len(res.loops)):
             out.append(f"<img alt='{html.escape(res.loops[i])}' "
-                       f"src='data:image/png;base64,{_png64(loop_figure(res, i))}'>")
+                       f"src='data:image/svg+xml;base64,{_svg64(loop_figure(res, i))}'>")
     return "\n".join(out)

@@ -274,7 +274,7 @@ def summary_text(res: Results, loop_stats: list[LoopStats] | None = None, worst:
             out.append(f"  closed loop not stable in {int(unstable.sum())} cases; its least stable "
                        "mode at " + ", ".join(f"{name}: {int(m.sum())}" for name, m in bands))
     if not res.check_keys:
-        out.append("  no requirements file: margins only (give one with --require)")
+        out.append("  no requirements file: margins only")
     for ls in st:
         out.append("")
         out.append(f"Loop {ls.loop}: {ls.name}")
@@ -298,8 +298,6 @@ def summary_text(res: Results, loop_stats: list[LoopStats] | None = None, worst:
                        f"{s_.median:9.4g} {s_.maximum:9.4g}  {bound:>22s}  {drv}")
         for k, why in _worst_cases(ls, worst):
             out.append(f"  case {k} ({why}): {_values_text(res, k)}")
-    out.append("")
-    out.append("Every case's values and margins are in the results file; --case K rebuilds case K.")
     return "\n".join(out)
 
 

@@ -176,7 +176,7 @@ def _read_text(d: ds.Dataset, path: Path) -> str:
 
 
 def load_job(path, *, title: str | None = None, requirements=None, n_cases: int | None = None,
-             seed: int | None = None, n_frequencies: int | None = None) -> Job:
+             seed: int | None = None, n_frequencies: int | None = None, hint: str = "") -> Job:
     """Read a dispersion dataset and prepare its run.
 
     Parameters
@@ -190,6 +190,9 @@ def load_job(path, *, title: str | None = None, requirements=None, n_cases: int 
     n_cases, seed, n_frequencies : int, optional
         In place of the dataset's Number of Cases, Base Seed and Frequency
         Points.
+    hint : str, optional
+        How the caller names a dataset (the command line names its option),
+        added to the message when the file has several.
 
     Raises
     ------
@@ -207,7 +210,7 @@ def load_job(path, *, title: str | None = None, requirements=None, n_cases: int 
                           + did_you_mean(title or "", inp.titles(ds.Dispersion.KIND),
                                          none="the file has none"), file=inp.name)
     if len(found) > 1:
-        raise FlixpyError(f"{len(found)} dispersion datasets in this file: name one with --dataset ("
+        raise FlixpyError(f"{len(found)} dispersion datasets in this file: name one{hint} ("
                           + ", ".join(f"'{d.title}'" for d in found) + ")", file=inp.name)
     d = found[0]
     where = dict(file=inp.name, kind=d.KIND, title=d.title)

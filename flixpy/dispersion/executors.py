@@ -114,7 +114,7 @@ class LocalExecutor(CaseExecutor):
     def __init__(self, workers: int | None = None):
         self.workers = int(workers) if workers else default_workers()
         if self.workers < 1:
-            raise FlixpyError(f"--workers must be 1 or more, got {self.workers}")
+            raise FlixpyError(f"the number of workers must be 1 or more, got {self.workers}")
         self._pool = None
         self._init = None
         self.restarts = 0
@@ -158,7 +158,7 @@ def _dask():
     try:
         import distributed
     except ImportError:
-        raise FlixpyError("--scheduler needs dask.distributed: pip install 'flixpy[dask]'") from None
+        raise FlixpyError("a Dask cluster needs dask.distributed: pip install 'flixpy[dask]'") from None
     return distributed
 
 
@@ -189,8 +189,7 @@ class DaskExecutor(CaseExecutor):
             try:
                 client = distributed.Client(address, timeout="20s")
             except (OSError, TimeoutError) as exc:
-                raise FlixpyError(f"--scheduler {address}: cannot connect to the Dask scheduler "
-                                  f"({exc})") from None
+                raise FlixpyError(f"{address}: cannot connect to the Dask scheduler ({exc})") from None
         self.client = client
         self._distributed = distributed
         self._job = None
