@@ -58,6 +58,7 @@ COMMANDS = {
     "sweep": "flixpy.cli_sweep:sweep",
     "report": "flixpy.cli_report:report",
     "tune": "flixpy.cli_tune:tune",
+    "dispersions": "flixpy.cli_dispersions:dispersions",
 }
 
 

@@ -343,6 +343,10 @@ def run_file(path, *, dataset: str | None = None, systems: str | Path | None = N
     targets = [Path(systems)] if systems is not None else list(systems_paths(path))
     out = Path(out_dir) if out_dir else path.parent
     batch, steps = plan_steps(inp, dataset)
+    if batch is None and not steps:       # e.g. only a dispersion analysis: nothing is written
+        log(f"{inp.name}: nothing to run (no batch and no dataset that makes a system: "
+            + ", ".join(sorted({d.KIND for d in inp.datasets})) + ")")
+        return RunResult(input=path, systems=SystemsFile(), seconds=time.perf_counter() - t0)
     # say now, not after the work, when the results could not be written
     for target in targets:
         check_target(target, hint)

@@ -45,6 +45,8 @@ from ..physics.units import DEG2RAD, RAD2DEG
 from ..systems_file import load
 from ..transaction import Transaction, check_folder
 from . import plots
+from .dispersion_plots import report_section as dispersion_section
+from .dispersion_results import is_results_file
 from .loops import loop_name, loop_response
 from .sim import (is_angle_label, label_in_degrees, modes, pulse, simulate_many, stability, step,
                   time_grid)
@@ -98,6 +100,8 @@ def find_conditions(folder, log: Callable[[str], None] = _quiet) -> list[Conditi
                    and p.is_file())
     out: list[Condition] = []
     for path in files:
+        if is_results_file(path):
+            continue                      # a dispersion run's results: dispersion_section
         try:
             sf = load(path)
         except UnreadableFileError as exc:
@@ -763,6 +767,7 @@ def render_report(folder, results, options: ReportOptions | None = None) -> str:
     body += ["<h2 id='trajectory'>Across the trajectory</h2>", _trajectory_table(results),
              _axis_charts(results)]
     body += [_condition_html(r, opt) for r in results]
+    body.append(dispersion_section(folder))       # the dispersion runs' results files, if any
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
             f"<title>flixpy report: {_e(Path(folder).name)}</title><style>{_CSS}</style>"
             "</head><body>\n" + "\n".join(body) + "\n</body></html>\n")
