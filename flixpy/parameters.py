@@ -1,17 +1,23 @@
 """Parameters of the typed datasets: one number of one dataset, by name.
 
 A dispersion analysis draws values for the vehicle's uncertain numbers, a
-tuner varies the gains of a flight control system; both name a number the
-way the documentation names it -- a dataset by kind and title, a field by
-its printed name (``docs/dispersions.md`` lists them) -- and need to read it
-and to make a copy of the dataset with it changed.  This module does that
-and nothing else::
+tuner varies the gains and filters of a flight control system; both need to
+find a number in a dataset, read it and make a copy of the dataset with it
+changed.  This module does that and nothing else.  A dispersion names the
+number the way the documentation names it -- a dataset by kind and title, a
+field by its printed name (``docs/dispersions.md`` lists them)::
 
     >>> from flixpy.parameters import resolve, apply
     >>> p = resolve(inp, "flight vehicle", None, "slosh LOX damping")
     >>> p.get(vehicle)                       # 0.01
     >>> new = p.set(vehicle, 0.002)          # a copy; vehicle is unchanged
     >>> apply(inp, [(p, 0.002), (q, -139.5)])  # one new dataset per dataset touched
+
+The tuner (:mod:`flixpy.tuning.params`) names its numbers in the tune
+file's own words (``gain = "Km_q"``, ``{block = 2, input = 5}``, a filter
+block) and finds and sets them here: :func:`wiring_gains` (the wiring
+lines a label or a place addresses, with the rule both syntaxes share) and
+:func:`coefficient` (a block's coefficient).
 
 A :class:`Parameter` is plain data (paths into the dataclass, no
 functions), so it can be sent to worker processes with the datasets.  Values
@@ -58,7 +64,8 @@ import numpy as np
 from . import datasets as ds
 from .errors import FlixpyError, did_you_mean
 
-__all__ = ["Parameter", "resolve", "apply", "fields", "dataset_class", "DISPERSIBLE"]
+__all__ = ["Parameter", "resolve", "apply", "fields", "dataset_class", "DISPERSIBLE", "WIRING",
+           "wiring_label", "wiring_gains", "coefficient"]
 
 #: The dataset classes whose numbers can be addressed, by kind name.
 DISPERSIBLE = {cls.KIND: cls for cls in (ds.FlightVehicle, ds.ModalData, ds.HydraulicActuatorB,
@@ -238,24 +245,14 @@ def fields(d: ds.Dataset) -> list[str]:
     if isinstance(d, ds.HydraulicActuatorB):
         return list(_ACTUATOR.values()) + ["bandwidth"]
     if isinstance(d, ds.TransferFunctions):
-        out = [f"gain {_gain_name(g)}" for g in _wiring(d) if _gain_name(g)]
-        out += [f"block {g.to} from input {g.source}" for g in d.from_inputs]
-        out += [f"block {g.to} from block {g.source}" for g in d.from_blocks]
-        out += [f"output {g.to} from block {g.source}" for g in d.to_outputs]
+        lines = [(sec, g) for sec in WIRING for g in getattr(d, sec)]
+        out = [f"gain {wiring_label(g)}" for _, g in lines if wiring_label(g)]
+        out += [_place_name(sec, g) for sec, g in lines]
         for b in d.blocks:
             out += [f"block {b.number} numer {j}" for j in range(1, len(b.numerator) + 1)]
             out += [f"block {b.number} denom {j}" for j in range(1, len(b.denominator) + 1)]
         return out
     return []
-
-
-def _wiring(d: ds.TransferFunctions):
-    return list(d.from_inputs) + list(d.from_blocks) + list(d.to_outputs)
-
-
-def _gain_name(g: ds.Gain3) -> str:
-    words = getattr(g, "comment", "").split()
-    return words[0] if words else ""
 
 
 def resolve(inp, kind: str, title: str | None, field: str, *, line=None, file=None) -> Parameter:
@@ -409,50 +406,111 @@ def _modal_field(d, field, f) -> Parameter:
 
 
 def _tf_field(d, field, f) -> Parameter:
-    P = type(d)
     m = re.fullmatch(r"gain\s+(\S+)", f)
     if m:
-        name = m.group(1)
-        hits = [(sec, i) for sec in ("from_inputs", "from_blocks", "to_outputs")
-                for i, g in enumerate(getattr(d, sec)) if _gain_name(g).lower() == name]
+        hits = wiring_gains(d, label=m.group(1))
         if not hits:
             raise _unknown(d, field, " (no wiring line's comment starts with that name)")
         if len(hits) > 1:
             raise FlixpyError(f"{d.KIND} '{d.title}': {len(hits)} wiring lines are named "
                               f"'{m.group(1)}'; address one by its numbers (block K from input J)")
-        sec, i = hits[0]
-        g = getattr(d, sec)[i]
-        return Parameter(P, d.title, f"gain {_gain_name(g)}",
-                         ((("attr", sec), ("index", i), ("attr", "gain")),))
+        return hits[0][1]
     m = re.fullmatch(r"(block|output)\s*#?\s*(\d+)\s+from\s+(input|block)\s*#?\s*(\d+)", f)
     if m:
-        sec = {("block", "input"): "from_inputs", ("block", "block"): "from_blocks",
-               ("output", "block"): "to_outputs"}.get((m.group(1), m.group(3)))
+        sec = next((s for s, ends in WIRING.items() if ends == (m.group(1), m.group(3))), None)
         if sec is None:
             raise _unknown(d, field, ": a system output comes only from a block")
-        to, src = int(m.group(2)), int(m.group(4))
-        hits = [i for i, g in enumerate(getattr(d, sec)) if g.to == to and g.source == src]
+        hits = wiring_gains(d, place=(sec, int(m.group(2)), int(m.group(4))))
         if not hits:
             raise _unknown(d, field, " (no such wiring line)")
         if len(hits) > 1:
             raise FlixpyError(f"{d.KIND} '{d.title}': {field}: {len(hits)} wiring lines connect "
                               "these; the gains add, address one by its comment (gain NAME)")
-        return Parameter(P, d.title, f"{m.group(1)} {to} from {m.group(3)} {src}",
-                         ((("attr", sec), ("index", hits[0]), ("attr", "gain")),))
+        return hits[0][1]
     m = re.fullmatch(r"block\s*#?\s*(\d+)\s+(numer|denom)\s+(\d+)", f)
     if m:
-        k, which, j = int(m.group(1)), m.group(2), int(m.group(3))
-        idx = next((i for i, b in enumerate(d.blocks) if b.number == k), None)
-        if idx is None:
-            raise FlixpyError(f"{d.KIND} '{d.title}': no block {k}")
-        attr = "numerator" if which == "numer" else "denominator"
-        coeffs = getattr(d.blocks[idx], attr)
-        if not 1 <= j <= len(coeffs):
-            raise FlixpyError(f"{d.KIND} '{d.title}': block {k} {which} has {len(coeffs)} "
-                              f"coefficients, not {j}")
-        return Parameter(P, d.title, f"block {k} {which} {j}",
-                         ((("attr", "blocks"), ("index", idx), ("attr", attr), ("index", j - 1)),))
+        return coefficient(d, int(m.group(1)), m.group(2), int(m.group(3)))
     raise _unknown(d, field)
+
+
+# ------------------------------------------------------------------ transfer functions
+#: The wiring sections of a transfer-function dataset: what a line of each
+#: feeds and where it comes from (``block K from input J``, ...).
+WIRING = {"from_inputs": ("block", "input"), "from_blocks": ("block", "block"),
+          "to_outputs": ("output", "block")}
+
+
+def wiring_label(g: ds.Gain3) -> str:
+    """The label of a wiring line: the first word after its gain (``Km_q`` of
+    ``2  5  -0.3  Km_q pitch rate``, also when commas separate the numbers);
+    ``""`` when the line has none."""
+    words = g.comment.split()
+    return words[0] if words else ""
+
+
+def _place_name(section: str, g: ds.Gain3) -> str:
+    feeds, source = WIRING[section]
+    return f"{feeds} {g.to} from {source} {g.source}"
+
+
+def wiring_gains(d: ds.TransferFunctions, *, label: str | None = None,
+                 place: tuple[str, int, int] | None = None) -> list[tuple[ds.Gain3, Parameter]]:
+    """The wiring lines of ``d`` that a label or a place addresses, with their gains.
+
+    Parameters
+    ----------
+    d : TransferFunctions
+    label : str, optional
+        A wiring line's label (:func:`wiring_label`), matched without case.
+    place : (section, to, source), optional
+        A section of :data:`WIRING` and the line's two numbers
+        (``("from_inputs", 2, 5)``: block 2 from input 5).
+
+    Returns
+    -------
+    list of (Gain3, Parameter)
+        Every line addressed, in the file's order, and the parameter of its
+        gain, named ``gain LABEL`` (by label) or ``block 2 from input 5``
+        (by place).  Empty when none is; more than one when the address is
+        ambiguous (gains of lines that connect the same ends add): the
+        caller says so in the words of its syntax.
+    """
+    if (label is None) == (place is None):
+        raise TypeError("give a label or a place")
+    out = []
+    for sec in WIRING:
+        for i, g in enumerate(getattr(d, sec)):
+            if label is not None:
+                hit = wiring_label(g).lower() == label.lower()
+            else:
+                hit = (sec, g.to, g.source) == tuple(place)
+            if hit:
+                name = f"gain {wiring_label(g)}" if label is not None else _place_name(sec, g)
+                out.append((g, Parameter(type(d), d.title, name,
+                                         ((("attr", sec), ("index", i), ("attr", "gain")),))))
+    return out
+
+
+def coefficient(d: ds.TransferFunctions, block: int, which: str, j: int) -> Parameter:
+    """The ``j``-th coefficient (1-based, highest power first, as written) of
+    the numerator (``which = "numer"``) or denominator (``"denom"``) of block
+    number ``block``.
+
+    Raises
+    ------
+    FlixpyError
+        No such block, or fewer coefficients than ``j``.
+    """
+    idx = next((i for i, b in enumerate(d.blocks) if b.number == block), None)
+    if idx is None:
+        raise FlixpyError(f"{d.KIND} '{d.title}': no block {block}")
+    attr = {"numer": "numerator", "denom": "denominator"}[which]
+    coeffs = getattr(d.blocks[idx], attr)
+    if not 1 <= j <= len(coeffs):
+        raise FlixpyError(f"{d.KIND} '{d.title}': block {block} {which} has {len(coeffs)} "
+                          f"coefficients, not {j}")
+    return Parameter(type(d), d.title, f"block {block} {which} {j}",
+                     ((("attr", "blocks"), ("index", idx), ("attr", attr), ("index", j - 1)),))
 
 
 def apply(inp, assignments) -> list[ds.Dataset]:
