@@ -155,3 +155,35 @@ def test_a_value_written_on_its_bound_reads_back_inside_it(tmp_path):
                     parse_file(p))
     assert again.nominal == pytest.approx(0.9, rel=1e-12) and again.hi >= 0.9
     assert lines[b.line - 1].startswith("TF. Block # 2 Pitch Low-Pass, wn=5.9 z=0.9 ")
+
+
+LOOP = Path(__file__).resolve().parent / "data" / "tune" / "lead_double_integrator.Inp"
+K_LINE = "  1  1  -1.0  K        loop gain"
+
+
+def _loop_with(tmp_path, new_lines: str) -> Path:
+    text = LOOP.read_text()
+    assert K_LINE in text
+    p = tmp_path / LOOP.name
+    p.write_text(text.replace(K_LINE, new_lines))
+    return p
+
+
+def test_a_label_is_the_word_after_the_gain_also_between_commas(tmp_path):
+    """The label rule is the dispersions' ``gain NAME`` (flixpy.parameters): the first
+    word after the gain, also on a line whose numbers commas separate, as the parser
+    reads it; the value is the one written there."""
+    inp = parse_file(_loop_with(tmp_path, "  1,1,-1.0,K        loop gain"))
+    k = resolve({"dataset": "Lead-Lag Loop", "gain": "K", "bounds": [-100.0, -0.1]}, inp)
+    assert (k.name, k.nominal) == ("K", -1.0)
+
+
+def test_two_wiring_lines_at_one_place_are_not_one_gain(tmp_path):
+    """Two lines from input 1 to block 1: their gains add, so the place names neither
+    (as for a dispersion's 'block 1 from input 1'); each is still found by its label."""
+    inp = parse_file(_loop_with(tmp_path, K_LINE + "\n  1  1  -0.5  K2"))
+    with pytest.raises(FlixpyError, match=r"2 wiring lines .* \(lines 15, 16\): their gains add"):
+        resolve({"dataset": "Lead-Lag Loop", "gain": {"block": 1, "input": 1}, "bounds": [-100.0, -0.1]},
+                inp)
+    k2 = resolve({"dataset": "Lead-Lag Loop", "gain": "K2", "bounds": [-100.0, -0.1]}, inp)
+    assert (k2.nominal, k2.targets[0].line) == (-0.5, 16)

@@ -4,9 +4,10 @@ The modules, bottom up:
 
 * :mod:`~flixpy.tuning.filters`: filter shapes (low-pass, notch, lead-lag)
   read from and written to a block's coefficients;
-* :mod:`~flixpy.tuning.params`: free parameters -- where a tunable number
-  lives in the datasets of an input file (wiring gains, filter parameters)
-  and how a candidate design replaces them;
+* :mod:`~flixpy.tuning.params`: free parameters -- a tunable number of the
+  datasets of an input file (wiring gains, filter parameters; found and set
+  through :mod:`flixpy.parameters`), its bounds, and how a candidate design
+  replaces them;
 * :mod:`~flixpy.tuning.spec`: the tune file (TOML): free parameters, bounds,
   time-domain goals, search options;
 * :mod:`~flixpy.tuning.goals`: slacks of every requirement item and the cost;

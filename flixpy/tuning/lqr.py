@@ -104,7 +104,7 @@ class LqrDesign:
         return [(t, ratio * float(k[name][i, j])) for t, name, i, j, ratio in self.links]
 
 
-def resolve_design(decl: dict, inp: InputFile, lines: list[str], base: Path, where: str,
+def resolve_design(decl: dict, inp: InputFile, base: Path, where: str,
                    texts: dict | None = None) -> LqrDesign:
     """An ``[[lqr]]`` declaration placed in the analysis file ``inp``.
 
@@ -151,7 +151,7 @@ def resolve_design(decl: dict, inp: InputFile, lines: list[str], base: Path, whe
         if k[i, j] == 0.0:
             raise FlixpyError(f"{where}: gains.{label}: {name}[{i + 1},{j + 1}] is 0 in the design, so "
                               "the ratio of the wiring gain to it is undefined")
-        t = find_gain(d, lines, label, where)
+        t = find_gain(d, label, where)
         out.links.append((t, name, i, j, t.read(d) / float(k[i, j])))
         out.nominal[name] = k
     return out

@@ -1,7 +1,10 @@
 """Free parameters: where a tunable number lives in the datasets of an input file.
 
 A free parameter is a number the tuner may change, within bounds, and the
-places in the typed datasets (:mod:`flixpy.datasets`) it is written to:
+places in the typed datasets (:mod:`flixpy.datasets`) it is written to;
+:mod:`flixpy.parameters` finds, reads and sets the numbers there (the same
+rules as a dispersion's ``gain NAME``, ``block K from input J``), this
+module adds what tuning needs on top:
 
 * a **wiring gain** of a transfer-function dataset (``SYSTEM OF TRANSFER
   FUNCTIONS``), found by the label written after it on its line
@@ -18,14 +21,14 @@ value in the file, 1 in the file), e.g. one factor on a whole roll row.
 
 :func:`resolve` turns declarations (plain dictionaries, as read from a tune
 file by :mod:`flixpy.tuning.spec`) into :class:`FreeParameter` objects for
-one parsed file; :func:`replacements` makes the datasets of a candidate
+one parsed file (the bounds and scale, the tune file's words for a place and
+their messages); :func:`replacements` makes the datasets of a candidate
 design for :meth:`flixpy.runner.Rebuilder.build`; :meth:`Target.text_edit`
 gives the new text of the input line, for ``flixpy tune --write``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -34,11 +37,13 @@ from .. import datasets as ds
 from ..errors import FlixpyError, did_you_mean
 from ..fortran import NUMBER
 from ..inp import InputFile, normalize_title, read_text
+from ..parameters import WIRING, Parameter, coefficient, wiring_gains, wiring_label
 from . import filters
 
 __all__ = ["FreeParameter", "Target", "WiringGain", "FilterField", "resolve", "replacements",
            "source_lines", "format_number"]
 
+#: How messages name the wiring sections (:data:`flixpy.parameters.WIRING`).
 _SECTIONS = {"from_inputs": "from input", "from_blocks": "from block", "to_outputs": "output from block"}
 
 
@@ -72,10 +77,11 @@ class Target:
     LQR = False
 
     def read(self, d: ds.TransferFunctions) -> float:
+        """The value in ``d``."""
         raise NotImplementedError
 
-    def write(self, d: ds.TransferFunctions, value: float) -> None:
-        """Set the value in ``d`` (a copy made by :func:`replacements`)."""
+    def write(self, d: ds.TransferFunctions, value: float) -> ds.TransferFunctions:
+        """A copy of ``d`` with the value set; ``d`` is not changed."""
         raise NotImplementedError
 
     def text_edit(self, d: ds.TransferFunctions, lines: list[str], digits: int) -> dict[int, str]:
@@ -107,22 +113,25 @@ def replace_tokens(line: str, values: list[str], first: int) -> str:
 class WiringGain(Target):
     """A gain of a wiring line ``to from gain [label]``."""
 
-    section: str = "from_inputs"    # from_inputs, from_blocks or to_outputs
-    index: int = 0                  # position in that list
+    gain: Parameter | None = None   # the number (flixpy.parameters.wiring_gains)
     label: str = ""
+
+    @property
+    def place(self) -> tuple:
+        """The dataset and the line: equal for two ways of naming one gain."""
+        return self.gain.key, self.gain.paths
 
     def describe(self) -> str:
         return self.label or f"line {self.line}"
 
     def read(self, d):
-        return getattr(d, self.section)[self.index].gain
+        return self.gain.get(d)
 
     def write(self, d, value):
-        rows = getattr(d, self.section)
-        rows[self.index] = dataclasses.replace(rows[self.index], gain=float(value))
+        return self.gain.set(d, value)
 
     def text_edit(self, d, lines, digits):
-        g = getattr(d, self.section)[self.index].gain
+        g = self.gain.get(d)
         old = lines[self.line - 1].split()[2]
         if float(old) == g:
             return {}
@@ -136,37 +145,40 @@ class WiringGain(Target):
 class FilterField(Target):
     """One parameter of a filter block (``wn``, ``zeta``, ...)."""
 
-    block: int = 0                  # position in ``d.blocks``
     number: int = 0                 # the block's number
     shape: filters.Shape | None = None
     field: str = ""
     label: str = ""
+    numer: tuple = ()               # the block's coefficients (flixpy.parameters.coefficient)
+    denom: tuple = ()
 
     def describe(self) -> str:
         return f"block {self.number} {self.field}"
 
+    def coefficients(self, d) -> tuple[list[float], list[float]]:
+        """The block's numerator and denominator in ``d``."""
+        return [p.get(d) for p in self.numer], [p.get(d) for p in self.denom]
+
     def read(self, d):
-        b = d.blocks[self.block]
-        return filters.parameters(b.numerator, b.denominator, self.shape)[self.field]
+        return filters.parameters(*self.coefficients(d), self.shape)[self.field]
 
     def write(self, d, value):
-        b = d.blocks[self.block]
-        num, den = filters.coefficients(b.numerator, b.denominator, self.shape,
-                                        **{self.field: float(value)})
-        d.blocks[self.block] = dataclasses.replace(b, numerator=num, denominator=den)
+        num, den = filters.coefficients(*self.coefficients(d), self.shape, **{self.field: float(value)})
+        for p, c in zip(self.numer + self.denom, num + den, strict=True):
+            d = p.set(d, c)
+        return d
 
     def text_edit(self, d, lines, digits):
-        b = d.blocks[self.block]
+        num, den = self.coefficients(d)
         out = {}
-        for offset, coefs, word in ((1, b.numerator, "Numer"), (2, b.denominator, "Denom")):
+        for offset, coefs, word in ((1, num, "Numer"), (2, den, "Denom")):
             n = self.line + offset
             text = lines[n - 1]
             if not text.lstrip().lower().startswith(word.lower()):
                 raise FlixpyError(f"cannot rewrite block {self.number}: line {n} is not its "
                                   f"'{word}' line", line=n)
             out[n] = replace_tokens(text, [format_number(c, max(digits + 3, 8)) for c in coefs], 1)
-        header = _relabel(lines[self.line - 1],
-                          filters.parameters(b.numerator, b.denominator, self.shape), self.shape,
+        header = _relabel(lines[self.line - 1], filters.parameters(num, den, self.shape), self.shape,
                           digits)
         if header != lines[self.line - 1]:
             out[self.line] = header
@@ -284,29 +296,25 @@ def find_tf_dataset(inp: InputFile, given: str, where: str) -> ds.TransferFuncti
                       + did_you_mean(given, titles, none="it has none"))
 
 
-def _gain_label(lines: list[str], g: ds.Gain3) -> str:
-    parts = lines[g.line - 1].split()
-    return parts[3] if len(parts) > 3 else ""
+def _target(d: ds.TransferFunctions, g: ds.Gain3, gain: Parameter) -> WiringGain:
+    return WiringGain(d.title, g.line, gain, wiring_label(g))
 
 
-def find_gain(d: ds.TransferFunctions, lines, spec, where: str) -> WiringGain:
+def find_gain(d: ds.TransferFunctions, spec, where: str) -> WiringGain:
+    """The wiring gain a tune file names: a label (``"Km_the"``) or a place
+    (``{block = 2, input = 5}``, ``{block = 2, from_block = 8}``,
+    ``{output = 1, block = 4}``), found by :func:`flixpy.parameters.wiring_gains`."""
     if isinstance(spec, str):
-        hits = []
-        for section in _SECTIONS:
-            for i, g in enumerate(getattr(d, section)):
-                if _gain_label(lines, g).lower() == spec.lower():
-                    hits.append((section, i, g))
+        hits = wiring_gains(d, label=spec)
         if len(hits) == 1:
-            section, i, g = hits[0]
-            return WiringGain(d.title, g.line, section, i, _gain_label(lines, g))
-        labels = [_gain_label(lines, g) for s in _SECTIONS for g in getattr(d, s)]
-        labels = [x for x in labels if x]
+            return _target(d, *hits[0])
         if hits:
             raise FlixpyError(f"{where}: {len(hits)} wiring lines of '{d.title}' carry the label "
-                              f"'{spec}' (lines {', '.join(str(h[2].line) for h in hits)}): "
+                              f"'{spec}' (lines {', '.join(str(g.line) for g, _ in hits)}): "
                               "give the place instead, e.g. {block = 2, input = 5}")
+        labels = [wiring_label(g) for s in WIRING for g in getattr(d, s)]
         raise FlixpyError(f"{where}: no wiring line of '{d.title}' has the label '{spec}'"
-                          + did_you_mean(spec, labels, none="its lines have no labels"))
+                          + did_you_mean(spec, [x for x in labels if x], none="its lines have no labels"))
     if not isinstance(spec, dict):
         raise FlixpyError(f"{where}: 'gain' must be a label or a table such as "
                           "{block = 2, input = 5}")
@@ -321,9 +329,13 @@ def find_gain(d: ds.TransferFunctions, lines, spec, where: str) -> WiringGain:
         raise FlixpyError(f"{where}: a gain's place is {{block = k, input = j}}, "
                           f"{{block = k, from_block = j}} or {{output = i, block = k}}; got "
                           f"{sorted(keys)}")
-    for i, g in enumerate(getattr(d, section)):
-        if g.to == to and g.source == src:
-            return WiringGain(d.title, g.line, section, i, _gain_label(lines, g))
+    hits = wiring_gains(d, place=(section, to, src))
+    if len(hits) == 1:
+        return _target(d, *hits[0])
+    if hits:
+        raise FlixpyError(f"{where}: {len(hits)} wiring lines of '{d.title}' are {to} {src} in its "
+                          f"'{_SECTIONS[section]}' section (lines {', '.join(str(g.line) for g, _ in hits)}): "
+                          "their gains add; give the label of one instead")
     raise FlixpyError(f"{where}: '{d.title}' has no wiring line {to} {src} in its "
                       f"'{_SECTIONS[section]}' section")
 
@@ -385,8 +397,7 @@ def declared_bounds(decl: dict, nominal: float, mode: str, where: str) -> tuple[
     return a, b2
 
 
-def resolve(decl: dict, inp: InputFile, lines: list[str] | None = None,
-            where: str = "free parameter") -> FreeParameter:
+def resolve(decl: dict, inp: InputFile, where: str = "free parameter") -> FreeParameter:
     """A free parameter of the file ``inp`` from its declaration.
 
     Parameters
@@ -398,12 +409,9 @@ def resolve(decl: dict, inp: InputFile, lines: list[str] | None = None,
         ``factor = [lo, hi]``; optional ``name`` and ``scale``
         (``"log"``/``"linear"``; default log when the bounds have one sign).
     inp : InputFile
-    lines : list of str, optional
-        The file's lines (:func:`source_lines`), for the gain labels.
     where : str
         How messages name the declaration.
     """
-    lines = source_lines(inp) if lines is None else lines
     if "dataset" not in decl or not isinstance(decl["dataset"], str):
         raise FlixpyError(f"{where}: 'dataset' (a transfer-function dataset's title) is required")
     d = find_tf_dataset(inp, decl["dataset"], where)
@@ -434,19 +442,21 @@ def resolve(decl: dict, inp: InputFile, lines: list[str] | None = None,
         except FlixpyError as exc:
             raise FlixpyError(f"{where}: block {b.number} '{b.comment}' of '{d.title}': "
                               f"{exc.message}") from None
-        targets = [FilterField(d.title, b.line, i, b.number, shape, fld, b.comment)]
+        numer = tuple(coefficient(d, b.number, "numer", j) for j in range(1, len(b.numerator) + 1))
+        denom = tuple(coefficient(d, b.number, "denom", j) for j in range(1, len(b.denominator) + 1))
+        targets = [FilterField(d.title, b.line, b.number, shape, fld, b.comment, numer, denom)]
         mode = "value"
         name = decl.get("name") or f"{_short(b.comment) or f'block {b.number}'} {fld}"
     elif kind == "gain":
-        targets = [find_gain(d, lines, decl["gain"], where)]
+        targets = [find_gain(d, decl["gain"], where)]
         mode = "value"
         name = decl.get("name") or targets[0].describe()
     else:
         specs = decl["gains"]
         if not isinstance(specs, list) or not specs:
             raise FlixpyError(f"{where}: 'gains' must be a list of labels or places")
-        targets = [find_gain(d, lines, s, where) for s in specs]
-        if len({(t.section, t.index) for t in targets}) != len(targets):
+        targets = [find_gain(d, s, where) for s in specs]
+        if len({t.place for t in targets}) != len(targets):
             raise FlixpyError(f"{where}: 'gains' names a wiring line twice")
         mode = "factor"
         name = decl.get("name") or "factor on " + ", ".join(t.describe() for t in targets)
@@ -465,11 +475,6 @@ def resolve(decl: dict, inp: InputFile, lines: list[str] | None = None,
     return FreeParameter(name, targets, mode, lo, hi, nominal, nominals, log)
 
 
-def _copy(d: ds.TransferFunctions) -> ds.TransferFunctions:
-    return dataclasses.replace(d, blocks=list(d.blocks), from_inputs=list(d.from_inputs),
-                               from_blocks=list(d.from_blocks), to_outputs=list(d.to_outputs))
-
-
 def replacements(inp: InputFile, params: list[FreeParameter], x, designs=()) -> list[ds.Dataset]:
     """The datasets of the design ``x`` (one value per parameter): copies of
     the file's transfer-function datasets with the free numbers set, for
@@ -483,9 +488,7 @@ def replacements(inp: InputFile, params: list[FreeParameter], x, designs=()) -> 
 
     def put(t, v):
         d = copies.get(t.dataset)
-        if d is None:
-            d = copies[t.dataset] = _copy(inp.find(ds.TransferFunctions, t.dataset))
-        t.write(d, v)
+        copies[t.dataset] = t.write(inp.find(ds.TransferFunctions, t.dataset) if d is None else d, v)
 
     weights: dict = {}
     for p, xi in zip(params, x):

@@ -25,7 +25,7 @@ from ..inp import InputFile, normalize_title, parse_file, parse_text
 from ..runner import Rebuilder
 from . import goals as G
 from .lqr import resolve_design, weight_target
-from .params import FreeParameter, declared_bounds, replacements, resolve, source_lines
+from .params import FreeParameter, WiringGain, declared_bounds, replacements, resolve, source_lines
 from ..analysis.requirements import condition_of
 from .spec import TuneSpec, matches_condition
 
@@ -126,17 +126,15 @@ class Condition:
         self.condition = condition_of(self.open_loop)
         self.name = self.path.stem
         here = lambda d: matches_condition(d.get("conditions"), self.condition, self.name)  # noqa: E731
-        self.designs = [resolve_design(d, self.inp, self.lines, spec.base, d.get("where", "[[lqr]]"),
-                                       others) for d in spec.lqr if here(d)]
+        self.designs = [resolve_design(d, self.inp, spec.base, d.get("where", "[[lqr]]"), others)
+                        for d in spec.lqr if here(d)]
         self.params: list[FreeParameter] = [self._resolve(d) for d in spec.free if here(d)]
-        linked = {(t.dataset, t.section, t.index): des.path.name
-                  for des in self.designs for t, *_ in des.links}
+        linked = {t.place: des.path.name for des in self.designs for t, *_ in des.links}
         for p in self.params:
             for t in p.targets:
-                key = (t.dataset, getattr(t, "section", None), getattr(t, "index", None))
-                if key in linked:
+                if isinstance(t, WiringGain) and t.place in linked:
                     raise FlixpyError(f"free parameter '{p.name}': this gain is set by the LQR design "
-                                      f"{linked[key]} ([[lqr]]); free its weights instead",
+                                      f"{linked[t.place]} ([[lqr]]); free its weights instead",
                                       file=spec.source)
         self.goals = [g for g in spec.goals if matches_condition(g.conditions, self.condition, self.name)]
         self.goal_systems = {g.name: find_title(self.inp, g.system, "system", steps) for g in self.goals}
@@ -156,7 +154,7 @@ class Condition:
     def _resolve(self, d: dict) -> FreeParameter:
         where = d.get("where", "free parameter")
         if "weight" not in d:
-            return resolve(d, self.inp, self.lines, where=where)
+            return resolve(d, self.inp, where=where)
         t, value = weight_target(d, self.designs, self.spec.base, where)
         lo, hi = declared_bounds(d, value, "value", where)
         if lo <= 0:
