@@ -143,3 +143,30 @@ def test_rewrite_keeps_crlf_line_ends_and_writes_all_or_nothing(tmp_path):
     with pytest.raises(Exception):
         rewrite.write_files({p: b"new\r\n", q: b"x"})
     assert p.read_bytes() == b"LINE one\r\nLINE two\r\n"          # the first file not written either
+
+
+LOOP = Path(__file__).resolve().parent / "data" / "tune" / "lead_double_integrator.Inp"
+
+
+@pytest.mark.parametrize("written,rewritten", [
+    ("  1,1,-1.0,K        loop gain", "  1,1,-2.5,K        loop gain"),          # commas, as the parser reads them
+    ("  1  1  -1.0D+00  K        loop gain", "  1  1  -2.5  K        loop gain"),  # a Fortran D exponent
+])
+def test_a_wiring_gain_is_rewritten_however_the_file_writes_its_numbers(tmp_path, written, rewritten):
+    from flixpy.tuning.params import replacements, resolve, source_lines
+
+    text = LOOP.read_text()
+    assert "  1  1  -1.0  K        loop gain" in text
+    p = tmp_path / LOOP.name
+    p.write_text(text.replace("  1  1  -1.0  K        loop gain", written))
+    inp = parse_file(p)
+    k = resolve({"dataset": "Lead-Lag Loop", "gain": "K", "bounds": [-100.0, -0.1]}, inp)
+    assert k.nominal == -1.0
+    (new,) = replacements(inp, [k], [-2.5])
+    lines = source_lines(inp)
+    edit = k.targets[0].text_edit(new, lines, 4)
+    assert edit == {k.targets[0].line: rewritten}
+    lines[k.targets[0].line - 1] = edit[k.targets[0].line]
+    p.write_text("\n".join(lines))
+    assert resolve({"dataset": "Lead-Lag Loop", "gain": "K", "bounds": [-100.0, -0.1]},
+                   parse_file(p)).nominal == -2.5

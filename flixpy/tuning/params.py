@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 from .. import datasets as ds
 from ..errors import FlixpyError, did_you_mean
-from ..fortran import NUMBER
+from ..fortran import NUMBER, to_float
 from ..inp import InputFile, normalize_title, read_text
 from ..parameters import WIRING, Parameter, coefficient, wiring_gains, wiring_label
 from . import filters
@@ -90,18 +90,26 @@ class Target:
         raise NotImplementedError
 
 
+#: What separates the numbers of a line, as the parser reads them (blanks, commas).
+_SEPARATOR = r"[,\s]+"
+
+
+def tokens(line: str) -> list[str]:
+    """The words of ``line`` as the parser splits them (``1,1,-1.0,K`` has four)."""
+    return [t for t in re.split(_SEPARATOR, line) if t]
+
+
 def replace_tokens(line: str, values: list[str], first: int) -> str:
-    """``line`` with its number tokens ``first, first+1, ...`` replaced by
-    ``values`` (the blanks and any trailing text kept)."""
-    parts = re.split(r"(\s+)", line)
+    """``line`` with its number tokens ``first, first+1, ...`` (:func:`tokens`)
+    replaced by ``values`` (the separators and any trailing text kept)."""
+    parts = re.split(f"({_SEPARATOR})", line)     # words at even places, separators at odd
     k = 0
     out = []
     todo = dict(enumerate(values, start=first))
-    for p in parts:
-        if p and not p.isspace():
-            tok = p.rstrip(",")
-            if k in todo and NUMBER.match(tok):
-                p = todo.pop(k) + p[len(tok):]
+    for i, p in enumerate(parts):
+        if i % 2 == 0 and p:
+            if k in todo and NUMBER.match(p):
+                p = todo.pop(k)
             k += 1
         out.append(p)
     if todo:
@@ -132,11 +140,11 @@ class WiringGain(Target):
 
     def text_edit(self, d, lines, digits):
         g = self.gain.get(d)
-        old = lines[self.line - 1].split()[2]
-        if float(old) == g:
+        old = tokens(lines[self.line - 1])[2]
+        if to_float(old) == g:
             return {}
         # as many significant digits as the file's number has, at least ``digits``
-        have = len(old.lstrip("+-").split("e")[0].split("E")[0].replace(".", "").lstrip("0"))
+        have = len(re.split(r"[eEdD]", old.lstrip("+-"))[0].replace(".", "").lstrip("0"))
         return {self.line: replace_tokens(lines[self.line - 1],
                                            [format_number(g, max(digits, have))], 2)}
 
