@@ -304,48 +304,47 @@ def find_tf_dataset(inp: InputFile, given: str, where: str) -> ds.TransferFuncti
                       + did_you_mean(given, titles, none="it has none"))
 
 
-def _target(d: ds.TransferFunctions, g: ds.Gain3, gain: Parameter) -> WiringGain:
-    return WiringGain(d.title, g.line, gain, wiring_label(g))
-
-
-def find_gain(d: ds.TransferFunctions, spec, where: str) -> WiringGain:
-    """The wiring gain a tune file names: a label (``"Km_the"``) or a place
-    (``{block = 2, input = 5}``, ``{block = 2, from_block = 8}``,
-    ``{output = 1, block = 4}``), found by :func:`flixpy.parameters.wiring_gains`."""
-    if isinstance(spec, str):
-        hits = wiring_gains(d, label=spec)
-        if len(hits) == 1:
-            return _target(d, *hits[0])
-        if hits:
-            raise FlixpyError(f"{where}: {len(hits)} wiring lines of '{d.title}' carry the label "
-                              f"'{spec}' (lines {', '.join(str(g.line) for g, _ in hits)}): "
-                              "give the place instead, e.g. {block = 2, input = 5}")
-        labels = [wiring_label(g) for s in WIRING for g in getattr(d, s)]
-        raise FlixpyError(f"{where}: no wiring line of '{d.title}' has the label '{spec}'"
-                          + did_you_mean(spec, [x for x in labels if x], none="its lines have no labels"))
+def _place(spec, where: str) -> tuple[str, int, int]:
+    """(section, to, source) of a gain's place in a tune file: ``{block = 2,
+    input = 5}``, ``{block = 2, from_block = 8}`` or ``{output = 1, block = 4}``."""
     if not isinstance(spec, dict):
         raise FlixpyError(f"{where}: 'gain' must be a label or a table such as "
                           "{block = 2, input = 5}")
     keys = set(spec)
     if keys == {"block", "input"}:
-        section, to, src = "from_inputs", spec["block"], spec["input"]
-    elif keys == {"block", "from_block"}:
-        section, to, src = "from_blocks", spec["block"], spec["from_block"]
-    elif keys == {"output", "block"}:
-        section, to, src = "to_outputs", spec["output"], spec["block"]
+        return "from_inputs", spec["block"], spec["input"]
+    if keys == {"block", "from_block"}:
+        return "from_blocks", spec["block"], spec["from_block"]
+    if keys == {"output", "block"}:
+        return "to_outputs", spec["output"], spec["block"]
+    raise FlixpyError(f"{where}: a gain's place is {{block = k, input = j}}, "
+                      f"{{block = k, from_block = j}} or {{output = i, block = k}}; got "
+                      f"{sorted(keys)}")
+
+
+def find_gain(d: ds.TransferFunctions, spec, where: str) -> WiringGain:
+    """The wiring gain a tune file names: a label (``"Km_the"``) or a place
+    (:func:`_place`), found by :func:`flixpy.parameters.wiring_gains`; none or
+    several lines there is an error naming the declaration."""
+    if isinstance(spec, str):
+        hits = wiring_gains(d, label=spec)
+        several = f"carry the label '{spec}'", "give the place instead, e.g. {block = 2, input = 5}"
+        labels = [x for x in dict.fromkeys(wiring_label(g) for s in WIRING for g in getattr(d, s)) if x]
+        none = (f"no wiring line of '{d.title}' has the label '{spec}'"
+                + did_you_mean(spec, labels, none="its lines have no labels"))
     else:
-        raise FlixpyError(f"{where}: a gain's place is {{block = k, input = j}}, "
-                          f"{{block = k, from_block = j}} or {{output = i, block = k}}; got "
-                          f"{sorted(keys)}")
-    hits = wiring_gains(d, place=(section, to, src))
-    if len(hits) == 1:
-        return _target(d, *hits[0])
-    if hits:
-        raise FlixpyError(f"{where}: {len(hits)} wiring lines of '{d.title}' are {to} {src} in its "
-                          f"'{_SECTIONS[section]}' section (lines {', '.join(str(g.line) for g, _ in hits)}): "
-                          "their gains add; give the label of one instead")
-    raise FlixpyError(f"{where}: '{d.title}' has no wiring line {to} {src} in its "
-                      f"'{_SECTIONS[section]}' section")
+        section, to, src = _place(spec, where)
+        hits = wiring_gains(d, place=(section, to, src))
+        several = (f"are {to} {src} in its '{_SECTIONS[section]}' section",
+                   "their gains add; give the label of one instead")
+        none = f"'{d.title}' has no wiring line {to} {src} in its '{_SECTIONS[section]}' section"
+    if not hits:
+        raise FlixpyError(f"{where}: {none}")
+    if len(hits) > 1:
+        raise FlixpyError(f"{where}: {len(hits)} wiring lines of '{d.title}' {several[0]} (lines "
+                          f"{', '.join(str(g.line) for g, _ in hits)}): {several[1]}")
+    g, gain = hits[0]
+    return WiringGain(d.title, g.line, gain, wiring_label(g))
 
 
 def _short(label: str) -> str:
