@@ -456,6 +456,18 @@ class _Reader:
         return sorted(keys, key=int)
 
     # -- content --------------------------------------------------------------
+    def _construct(self, g, cls, *args, **fields):
+        """``cls(*args, **fields)`` (a System or a Matrix) with the source and
+        comments group ``g`` stores; a value ``cls`` refuses makes the file
+        unreadable at ``g``."""
+        try:
+            return cls(*args, **fields, source=self._attr(g, "source", required=False) or "",
+                       comments=self._strings(g, "comments", required=False))
+        except UnreadableFileError:
+            raise
+        except FlixpyError as e:
+            raise self.fail(f"{g.name}: {e.message}") from None
+
     def _read(self, f, h5py) -> SystemsFile:
         self.where = "/"
         fmt = self._attr(f, "format", required=False)
@@ -488,17 +500,8 @@ class _Reader:
             n, m, p = A.shape[0], B.shape[1], C.shape[0]
             mats = [self._floats(g, "A", (n, n)), self._floats(g, "B", (n, m)),
                     self._floats(g, "C", (p, n)), self._floats(g, "D", (p, m))]
-            try:
-                s = System(title, *mats,
-                           inputs=self._strings(g, "inputs", m),
-                           states=self._strings(g, "states", n),
-                           outputs=self._strings(g, "outputs", p),
-                           source=self._attr(g, "source", required=False) or "",
-                           comments=self._strings(g, "comments", required=False))
-            except UnreadableFileError:
-                raise
-            except FlixpyError as e:
-                raise self.fail(f"{gp}: {e.message}") from None
+            s = self._construct(g, System, title, *mats, inputs=self._strings(g, "inputs", m),
+                           states=self._strings(g, "states", n), outputs=self._strings(g, "outputs", p))
             if s.title in sf.systems:
                 raise self.fail(f"{gp}: duplicate system title '{s.title}'")
             sf.put_system(s)
@@ -506,15 +509,8 @@ class _Reader:
             gp = g.name
             name = self._attr(g, "name")
             self.item = f"matrix '{name}'"
-            try:
-                m = Matrix(name=name, title=self._attr(g, "title"),
-                           values=self._floats(g, "values"),
-                           source=self._attr(g, "source", required=False) or "",
-                           comments=self._strings(g, "comments", required=False))
-            except UnreadableFileError:
-                raise
-            except FlixpyError as e:
-                raise self.fail(f"{gp}: {e.message}") from None
+            m = self._construct(g, Matrix, name=name, title=self._attr(g, "title"),
+                           values=self._floats(g, "values"))
             if m.name in sf.matrices:
                 raise self.fail(f"{gp}: duplicate matrix name {m.name}")
             if any(x.title == m.title for x in sf.matrices.values()):
