@@ -328,6 +328,15 @@ class _Lines:
         return nxt
 
 
+def _first_use(seen: dict[str, int], key: str, what: str, *, line: int, **where) -> None:
+    """Record that ``key`` (a system title, a matrix name or title) is used on
+    ``line``; a second use is an error naming the line of the first."""
+    if key in seen:
+        raise FlixpyError(f"duplicate {what}: it was already used on line {seen[key]}",
+                          line=line, **where)
+    seen[key] = line
+
+
 def parse_text(text: str, filename: str = "<text>") -> SystemsFile:
     """Parse the text of a systems file.
 
@@ -376,25 +385,15 @@ def parse_text(text: str, filename: str = "<text>") -> SystemsFile:
         if _RE_SYS_HEADER.match(s):
             first = False
             system = _parse_system(cur)
-            if system.title in system_lines:
-                raise FlixpyError(f"duplicate system title: it was already used on "
-                                  f"line {system_lines[system.title]}", file=filename,
-                                  line=lineno, kind="system", title=system.title)
-            system_lines[system.title] = lineno
+            where = dict(file=filename, line=lineno, kind="system", title=system.title)
+            _first_use(system_lines, system.title, "system title", **where)
             sf.put_system(system)
         elif _RE_MAT_HEADER.match(s):
             first = False
             mat = _parse_matrix(cur)
-            if mat.name in matrix_lines:
-                raise FlixpyError(f"duplicate matrix name {mat.name}: it was already "
-                                  f"used on line {matrix_lines[mat.name]}", file=filename,
-                                  line=lineno, kind="matrix", title=mat.title)
-            if mat.title in matrix_titles:
-                raise FlixpyError(f"duplicate matrix title: it was already used on "
-                                  f"line {matrix_titles[mat.title]}", file=filename,
-                                  line=lineno, kind="matrix", title=mat.title)
-            matrix_lines[mat.name] = lineno
-            matrix_titles[mat.title] = lineno
+            where = dict(file=filename, line=lineno, kind="matrix", title=mat.title)
+            _first_use(matrix_lines, mat.name, f"matrix name {mat.name}", **where)
+            _first_use(matrix_titles, mat.title, "matrix title", **where)
             sf.put_matrix(mat)
         else:
             hint = ""
