@@ -64,13 +64,14 @@ import numpy as np
 from . import datasets as ds
 from .errors import FlixpyError, did_you_mean
 
-__all__ = ["Parameter", "resolve", "apply", "fields", "dataset_class", "DISPERSIBLE", "WIRING",
+__all__ = ["Parameter", "resolve", "apply", "fields", "dataset_class", "DISPERSIBLE", "KIND_ALIASES", "WIRING",
            "wiring_label", "wiring_gains", "coefficient"]
 
 #: The dataset classes whose numbers can be addressed, by kind name.
 DISPERSIBLE = {cls.KIND: cls for cls in (ds.FlightVehicle, ds.ModalData, ds.HydraulicActuatorB,
                                          ds.TransferFunctions)}
-_KIND_ALIASES = {"transfer function": "transfer functions"}
+#: Other names of a kind that a dispersion line may use.
+KIND_ALIASES = {"transfer function": "transfer functions"}
 
 # A path is a tuple of steps: ("attr", name), ("index", i) or ("key", k).
 _VEHICLE_SCALARS = {
@@ -222,7 +223,7 @@ def _norm(text: str) -> str:
 def dataset_class(kind: str, *, line=None, file=None) -> type:
     """The dataset class of a kind name (``"flight vehicle"``; without case)."""
     k = _norm(kind)
-    k = _KIND_ALIASES.get(k, k)
+    k = KIND_ALIASES.get(k, k)
     if k in DISPERSIBLE:
         return DISPERSIBLE[k]
     raise FlixpyError(f"'{kind}': no numbers of this kind of dataset can be addressed"

@@ -23,6 +23,7 @@ from .errors import FlixpyError, InputError
 from .fortran import NUMBER
 from .limits import check_size
 from .linelexer import integer, number, numbers, parse_lines, size
+from .parameters import DISPERSIBLE, KIND_ALIASES
 from .physics.tvc import ENGINE_TYPES
 
 __all__ = ["build_dataset", "batch_keywords", "batch_kind", "DatasetTransformer", "TRANSFORMERS",
@@ -765,7 +766,10 @@ _UNIFORM = re.compile(rf"(uniform|vertex)\s+{_DVAL}\s*(?:,|\s|\.\.|to)\s*{_DVAL}
 _SYMMETRIC = re.compile(rf"(uniform|vertex)\s+(?:\+-|±|\+/-)\s*({_DNUM})\s*(%?)", re.I)
 _NORMAL = re.compile(rf"normal\s+(1|3)?\s*sigma\s*=?\s*{_DVAL}"
                      rf"(?:\s*,?\s*truncated\s+(?:at\s+)?({_DNUM})\s*sigma)?", re.I)
-_DISPERSIBLE = re.compile(r"(flight vehicle|modal data|actuator|transfer functions?)(?=[\s']|$)", re.I)
+# the kinds flixpy.parameters addresses, and their other names (the longest first)
+_DISPERSIBLE = re.compile("(" + "|".join(re.escape(k) for k in sorted([*DISPERSIBLE, *KIND_ALIASES], key=len,
+                                                                      reverse=True))
+                          + r")(?=[\s']|$)", re.I)
 
 
 class DispersionT(DatasetTransformer):
@@ -781,7 +785,7 @@ class DispersionT(DatasetTransformer):
         "FREQUENCIES": "'Frequency Points : N'",
         "PARAMETER": "a parameter line \"KIND ['TITLE'] FIELD : DISTRIBUTION\"",
     }
-    KINDS = ("flight vehicle", "modal data", "actuator", "transfer functions")
+    KINDS = tuple(DISPERSIBLE)
 
     def setting(self, t):
         return t[0]
@@ -795,7 +799,7 @@ class DispersionT(DatasetTransformer):
             raise self.err(f"'{head[:40]}': expected a parameter line \"KIND ['TITLE'] FIELD : "
                            f"DISTRIBUTION\" with KIND one of {', '.join(self.KINDS)}", tok.line)
         kind = m.group(1).lower()
-        kind = "transfer functions" if kind == "transfer function" else kind
+        kind = KIND_ALIASES.get(kind, kind)
         rest, title = head[m.end():].strip(), None
         if rest.startswith("'"):
             end = rest.find("'", 1)
