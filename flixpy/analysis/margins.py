@@ -17,7 +17,9 @@ MATLAB's ``allmargin``, over the whole frequency axis ``0 <= w <= inf``:
 * the resonance peaks of ``|L|`` (slosh, flex) with the eigenvalue that
   produces each (largest modal curvature term ``|R_i| / |jw - l_i|^3``, at
   least half of L's own curvature there) and its class (rigid / aero / slosh / flex / actuator / control) from the
-  state labels;
+  state labels; every local maximum of ``|L|`` (``gain_maxima``, broad humps
+  too), from which :meth:`Margins.largest_gain` finds the largest ``|L|``
+  over a band;
 * the balanced (skew 0) disk margin and the vector margin ``min |1 + L|``;
 * the open- and closed-loop eigenvalues classified by
   :mod:`flixpy.spectrum` (scale-aware, per eigenvalue) and an
@@ -35,7 +37,7 @@ and in dB (``20 log10``), delays in seconds.  See docs/analysis.md.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
@@ -48,7 +50,7 @@ from .loops import AXIS_LOOPS, loop_index, loop_transfer
 from ..spectrum import Spectrum, spectrum
 
 __all__ = ["margins", "loop_margins", "Margins", "GainCrossover", "PhaseCrossover",
-           "Peak", "DiskMargin", "PEAK_ZETA"]
+           "Peak", "GainMaximum", "DiskMargin", "PEAK_ZETA"]
 
 _EPS = np.finfo(float).eps
 #: A local maximum of |L| is a resonance peak when the eigenvalue producing
@@ -174,6 +176,23 @@ class Peak:
 
 
 @dataclass
+class GainMaximum:
+    """A local maximum of ``|L|``: a resonance peak or a broad hump.
+
+    Attributes
+    ----------
+    frequency : float
+        rad/s, refined between grid points on the exact response.
+    magnitude_db : float
+        ``20 log10 |L|`` there; ``inf`` at an undamped mode (a pole on the
+        imaginary axis).
+    """
+
+    frequency: float
+    magnitude_db: float
+
+
+@dataclass
 class DiskMargin:
     """Balanced (skew sigma = 0) loop-at-a-time disk margin.
 
@@ -208,6 +227,10 @@ class Margins:
     magnitude), ``delay_margin``/``delay_margin_frequency`` (smallest delay
     margin).  ``omega_min``/``omega_max`` are the given grid's ends,
     ``search_min``/``search_max`` the frequencies actually searched.
+    ``gain_maxima`` holds every local maximum of ``|L|`` searched (the
+    ``peaks`` are those a lightly damped mode produces), ``transfer`` the
+    loop transfer L itself (not in :meth:`to_dict`), with which
+    :meth:`largest_gain` evaluates the ends of a band.
     """
 
     title: str
@@ -219,6 +242,7 @@ class Margins:
     gain_crossovers: list = field(default_factory=list)
     phase_crossovers: list = field(default_factory=list)
     peaks: list = field(default_factory=list)
+    gain_maxima: list = field(default_factory=list)
     disk: DiskMargin | None = None
     vector_margin: float | None = None
     vector_margin_frequency: float | None = None
@@ -252,11 +276,66 @@ class Margins:
     axis: str | None = None
     closure_sign: int | None = None
     notes: list = field(default_factory=list)
+    transfer: System | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict:
         """JSON-serializable dictionary (non-finite numbers become None,
-        complex numbers ``[re, im]`` pairs)."""
-        return _jsonable(asdict(self))
+        complex numbers ``[re, im]`` pairs), without ``transfer``."""
+        d = asdict(replace(self, transfer=None))
+        del d["transfer"]
+        return _jsonable(d)
+
+    def band_gains(self, lo: float = 0.0, hi: float = math.inf) -> list[GainMaximum]:
+        """The candidates for the largest ``|L|`` over the band ``lo <= w < hi``.
+
+        ``|L|`` is continuous between poles on the imaginary axis, so its
+        supremum over the band is at a local maximum inside it or at one of its
+        ends: the band's ``gain_maxima``, then ``|L|`` at ``lo`` and at ``hi``
+        (the supremum of a half-open band includes the limit at ``hi``; at
+        ``hi = inf`` it is ``|D|``).  The ends are evaluated by a dense solve of
+        ``(jw I - A) x = B`` on the balanced loop transfer; ``w = 0`` is the
+        static gain (infinite with a pole at the origin).
+
+        Parameters
+        ----------
+        lo, hi : float
+            Band in rad/s, ``0 <= lo < hi <= inf``.
+
+        Returns
+        -------
+        list of GainMaximum
+            In frequency order, the ends included.
+
+        Raises
+        ------
+        FlixpyError
+            If the margins carry no loop transfer (not made by :func:`margins`).
+        """
+        if self.transfer is None:
+            raise FlixpyError(f"margins of '{self.title}' carry no loop transfer to evaluate "
+                              "|L| at the ends of a band")
+        inside = [g for g in self.gain_maxima if lo <= g.frequency < hi]
+        return [self._gain_at(lo)] + inside + [self._gain_at(hi)]
+
+    def largest_gain(self, lo: float = 0.0, hi: float = math.inf) -> GainMaximum:
+        """The largest ``|L|`` over the band ``lo <= w < hi`` and where it is
+        (the first of :meth:`band_gains` that reaches it)."""
+        gains = self.band_gains(lo, hi)
+        return max(gains, key=lambda g: g.magnitude_db)
+
+    def _gain_at(self, w: float) -> GainMaximum:
+        """``|L(jw)|`` in dB at one frequency (0 and inf included)."""
+        L = self.transfer
+        if w == math.inf:
+            return GainMaximum(w, _db(float(L.D[0, 0])))
+        if w == 0.0:
+            l0 = self.static_gain
+            return GainMaximum(0.0, math.inf if l0 is None else _db(l0))
+        try:
+            v = complex(_Balanced(L)(1j * w)[0])
+        except np.linalg.LinAlgError:          # a pole on the imaginary axis at w
+            v = complex(math.inf, 0.0)
+        return GainMaximum(w, _db(v))
 
     def table(self) -> str:
         """Text table of all margins, for people."""
@@ -369,6 +448,12 @@ def _jsonable(obj):
     if isinstance(obj, np.str_):
         return str(obj)
     return obj
+
+
+def _db(v) -> float:
+    """``20 log10 |v|`` (``-inf`` at 0, ``inf`` at infinity)."""
+    a = abs(v)
+    return 20.0 * math.log10(a) if a > 0 else -math.inf
 
 
 def _wrap180(deg):
@@ -578,8 +663,12 @@ def _margins(L: System, omega) -> Margins:
         ch = None if cb == 0 else (1 if cb > 0 else -1)
         res.phase_crossovers.append(_phase_crossover(math.inf, -D, ch))
 
-    # ---- resonance peaks of |L|, tagged with the eigenvalue producing them
-    _peaks(L, ol, at, x, logmag, res)
+    # ---- local maxima of |L| and the resonance peaks among them, tagged with
+    # the eigenvalue producing each
+    maxima = _gain_maxima(ol, at, x, logmag)
+    res.gain_maxima = [GainMaximum(wp, _db(Lp)) for wp, Lp, _ in maxima]
+    res.transfer = L
+    _peaks(L, ol, at, maxima, res)
 
     # ---- Nyquist count on the indented contour
     if cl is not None:
@@ -735,8 +824,40 @@ def _static(L: System, ol: Spectrum, w_low: float):
         return None, None, m0
 
 
-def _peaks(L, ol: Spectrum, at, x, logmag, res):
-    """Resonance peaks: local maxima of |L| produced by a lightly damped eigenvalue.
+def _gain_maxima(ol: Spectrum, at, x, logmag) -> list:
+    """Every local maximum of |L| on the grid, refined on the exact response.
+
+    A maximum found between grid points ``x[k-1]`` and ``x[k+1]`` (``log w``)
+    is refined by a bounded scalar search of ``|L(jw)|`` there (kept at the
+    grid point when the search does worse).  When an undamped open-loop
+    eigenvalue (``Im l > 0`` on the imaginary axis) lies in that bracket,
+    ``|L|`` is infinite at ``w = Im l`` and nothing is refined.
+
+    Returns
+    -------
+    list of (w, L, i)
+        Frequency (rad/s), ``L(jw)`` there (``inf`` at an undamped mode) and
+        the index of that undamped eigenvalue in ``ol`` (else None).
+    """
+    lam = ol.eigenvalues
+    axis = [int(i) for i in np.flatnonzero(ol.mask("axis")) if lam[i].imag > 0]
+    out = []
+    for k in _local_maxima(logmag):
+        near = [i for i in axis if math.exp(x[k - 1]) <= lam[i].imag <= math.exp(x[k + 1])]
+        if near:
+            out.append((float(lam[near[0]].imag), complex(math.inf, 0.0), near[0]))
+            continue
+        r = minimize_scalar(lambda t: -math.log(abs(at(t)) or 1e-300),
+                            bounds=(x[k - 1], x[k + 1]), method="bounded",
+                            options={"xatol": 1e-12})
+        xp = r.x if -r.fun >= logmag[k] else x[k]
+        out.append((math.exp(xp), at(xp), None))
+    return out
+
+
+def _peaks(L, ol: Spectrum, at, maxima, res):
+    """Resonance peaks: the local maxima of |L| (:func:`_gain_maxima`)
+    produced by a lightly damped eigenvalue.
 
     The candidate of a maximum at ``w_p`` is the lightly damped eigenvalue
     (``Im l > 0``, damping ratio <= PEAK_ZETA) with the largest modal
@@ -760,21 +881,12 @@ def _peaks(L, ol: Spectrum, at, x, logmag, res):
     if light.size == 0:
         return
     undamped = set()
-    for k in _local_maxima(logmag):
-        near = [int(i) for i in light if ol.kind[i] == "axis"
-                and math.exp(x[k - 1]) <= lam_all[i].imag <= math.exp(x[k + 1])]
-        if near:                        # an undamped mode: the peak is infinite
-            i = near[0]
-            if i not in undamped:
+    for wp, Lp, i in maxima:
+        if i is not None:               # an undamped mode: the peak is infinite
+            if i in light and i not in undamped:
                 undamped.add(i)
                 res.peaks.append(_undamped_peak(L, ol, i, at))
             continue
-        r = minimize_scalar(lambda t: -math.log(abs(at(t)) or 1e-300),
-                            bounds=(x[k - 1], x[k + 1]), method="bounded",
-                            options={"xatol": 1e-12})
-        xp = r.x if -r.fun >= logmag[k] else x[k]
-        Lp = at(xp)
-        wp = math.exp(xp)
         if not math.isfinite(abs(Lp)):
             continue
         curv = 2.0 * np.abs(R) / np.abs(1j * wp - lam_all[light]) ** 3
