@@ -46,7 +46,7 @@ def _checks(reqs, ev, names):
 
 
 _UNIT = {"gain_margin": "dB", "phase_margin": "deg", "peaks": "dB", "disk_margin_alpha": "",
-         "closed_loop_max_real": "1/s", "delay_margin_s": "s"}
+         "closed_loop_max_real": "1/s", "delay_margin_s": "s", "gain_stabilized": "dB"}
 
 
 def _short(c) -> str:
@@ -57,7 +57,8 @@ def _short(c) -> str:
                  (" (increase) and <= ", "/"), (" (reduction)", ""),
                  ("closed loop stable, largest real part < ", "max Re < "),
                  (" 1/s (origin excepted)", ""), (" rad/s", ""), ("disk margin alpha", "disk alpha"),
-                 (" below 0 dB", " down"), (" from -180", "")):
+                 (" below 0 dB", " down"), (" from -180", ""),
+                 (" (gain-stabilized, no gain crossover)", "")):
         text = text.replace(a, b)
     return text if key in _UNIT else c.key
 

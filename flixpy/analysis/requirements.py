@@ -18,6 +18,7 @@ file, :meth:`Requirements.check` judges one loop's
     delay_margin_s = 0.05
     peaks = [ { modes = ["slosh"], gain_db = 6.0, phase_deg = 30.0 },
               { modes = ["flex"], gain_db = 6.0, phase_deg = 45.0 } ]
+    gain_stabilized = [ { from = 16.0, to = inf, below_db = 0.0 } ]
 
     [[override]]                   # later overrides win; keys replace the default's
     condition = "T=82 sec"         # text after "at" in the system title (or a list)
@@ -43,6 +44,14 @@ includes the phase crossover at infinity):
   ``from``/``to``) is gain-stabilized, at least ``gain_db`` below 0 dB, or
   phase-stabilized, its phase at least ``phase_deg`` from -180 deg (omit
   ``phase_deg`` to demand gain stabilization).
+* ``gain_stabilized``: the loop is gain-stabilized over the band: ``|L|``
+  is at most ``-below_db`` dB at every frequency of it (``below_db`` >= 0,
+  default 0), so no gain crossover lies in it.  Unlike ``peaks`` this
+  judges every frequency, the band's ends and broad humps included: the
+  value is the largest ``|L|`` over the band
+  (:meth:`~flixpy.analysis.margins.Margins.largest_gain`, on the exact
+  response).  A band where ``|L|`` stays above 0 dB holds no crossover
+  either, but is not gain-stabilized and fails.
 
 TOML needs Python 3.11 (``tomllib``); on 3.10 the ``tomli`` package is used
 when installed, otherwise loading a file is an error that says so.
@@ -70,11 +79,13 @@ REQUIREMENT_KEYS = {
     "disk_margin_alpha": "number",
     "delay_margin_s": "number (s)",
     "peaks": "list of {modes, gain_db, phase_deg, from, to}",
+    "gain_stabilized": "list of {from, to, below_db}",
 }
 _ITEM_KEYS = {
     "gain_margin": ({"increase_db", "reduction_db"}, {"from", "to"}),
     "phase_margin": ({"min_deg"}, {"from", "to"}),
     "peaks": ({"modes", "gain_db"}, {"phase_deg", "from", "to"}),
+    "gain_stabilized": (set(), {"from", "to", "below_db"}),
 }
 
 
@@ -189,6 +200,8 @@ class Requirements:
                 out.append(_delay(spec, m))
             elif key == "peaks":
                 out += [_peaks(i, b, m) for i, b in enumerate(spec)]
+            elif key == "gain_stabilized":
+                out += [_gain_stabilized(i, b, m) for i, b in enumerate(spec)]
         for c in out:
             c.condition, c.loop = cond, loop
         return out
@@ -325,6 +338,24 @@ def _peaks(i, b, m) -> Check:
     if bad:
         detail = "violated: " + "; ".join(one(k) for k in bad)
     return Check(f"peaks[{i}]", req, not bad, worst.magnitude_db, -gdb, detail)
+
+
+def _gain_stabilized(i, b, m) -> Check:
+    lo, hi = _band(b)
+    below = float(b.get("below_db", 0.0))
+    limit = -below if below else 0.0
+    req = f"|L| <= {limit:g} dB (gain-stabilized, no gain crossover), {_band_text(lo, hi)}"
+    gains = m.band_gains(lo, hi)
+    worst = max(gains, key=lambda g: g.magnitude_db)
+    crossings = [g for g in m.gain_crossovers if _in(g.frequency, lo, hi)]
+    bad = [g for g in gains if g.magnitude_db > limit]
+    detail = f"largest |L| {worst.magnitude_db:+.2f} dB at {_w(worst.frequency)}"
+    if bad:
+        detail = ("violated: |L| " + ", ".join(f"{g.magnitude_db:+.2f} dB at {_w(g.frequency)}"
+                                                for g in bad))
+    if crossings:
+        detail += "; gain crossovers at " + ", ".join(_w(g.frequency) for g in crossings)
+    return Check(f"gain_stabilized[{i}]", req, not bad, worst.magnitude_db, limit, detail)
 
 
 def _w(w) -> str:
@@ -472,6 +503,9 @@ def _item(kind, x, where, source) -> dict:
             out[k] = [m.lower() for m in vals]
         else:
             out[k] = _number(v, f"{where} {k}", source)
+            if k == "below_db" and not math.isfinite(out[k]):
+                raise FlixpyError(f"{where} {k}: expected a finite number, got {out[k]:g}",
+                                  file=source)
     lo, hi = out.get("from", 0.0), out.get("to", math.inf)
     if not lo < hi:
         raise FlixpyError(f"{where}: the band needs from < to, got {lo:g}..{hi:g}", file=source)

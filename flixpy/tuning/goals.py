@@ -22,6 +22,12 @@ requirement              slack of one item
                          peak of the classes named (``att`` dB below 0 dB,
                          ``dist`` deg from -180; the phase term only when
                          ``phase_deg`` is given)
+``gain_stabilized``      ``(c - b) / b`` for each band, ``c`` dB by which the
+                         largest ``|L|`` over the band lies below 0 dB
+                         (``Margins.largest_gain``: its ends and every local
+                         maximum, on the exact response), ``b`` =
+                         ``below_db``; with ``below_db = 0``, ``c /``
+                         :data:`CLEARANCE_SCALE_DB`
 ``closed_loop_max_real`` a hard constraint (see :func:`cost`); with a
                          negative limit ``r`` also ``(r - max Re) / |r|``
 time-domain goal         ``(max - v) / max`` and ``(v - min) / min``
@@ -48,6 +54,10 @@ BARRIER = 1.0e3
 #: Slacks below ``-SLACK_FLOOR`` count as that in the cost, which keeps every
 #: stable design's cost below the barrier.
 SLACK_FLOOR = 100.0
+#: The dB of clearance that make a slack of 1 for a ``gain_stabilized`` band
+#: that asks for none (``below_db = 0``): the usual 6 dB of gain
+#: stabilization.
+CLEARANCE_SCALE_DB = 6.0
 
 
 @dataclass
@@ -148,6 +158,15 @@ def margin_slacks(m, table: dict, condition: str = "", loop: str = "") -> list[S
             if not math.isfinite(s):
                 s = -10.0 if s < 0 else 10.0
             add(f"peaks[{i}]", f"{k.mode_class} peak at {_w(k.frequency)}", k.magnitude_db, -gdb, s)
+    for i, b in enumerate(table.get("gain_stabilized", [])):
+        lo, hi = _band(b)
+        below = float(b.get("below_db", 0.0))
+        top = m.largest_gain(lo, hi)
+        s = (-top.magnitude_db - below) / (below if below > 0 else CLEARANCE_SCALE_DB)
+        if not math.isfinite(s):
+            s = -10.0 if s < 0 else 10.0
+        add(f"gain_stabilized[{i}]", f"largest |L| at {_w(top.frequency)}", top.magnitude_db,
+            -below if below else 0.0, s)
     limit = table.get("closed_loop_max_real")
     if limit is not None and float(limit) < 0 and m.closed_loop_max_real is not None:
         r = float(limit)
