@@ -226,3 +226,41 @@ def test_peaks_are_resonances_of_their_eigenvalues(example, t, loop):
         assert p.magnitude_db == pytest.approx(20 * np.log10(abs(l)), abs=1e-6)
         if p.mode_class in ("slosh", "flex"):
             assert p.mode_class in p.mode_state.lower()
+
+
+LATERAL = [(t, loop) for t in CONDITIONS for loop in ("roll", "yaw")]
+
+
+def test_lateral_loops_are_gain_stabilized_above_8_rad_s(example):
+    """requirements_classical.toml's rule on all 14 roll and yaw loops, by a dense
+    sweep: |L| (numpy solves, the other loops closed) on a log grid from 8 rad/s to
+    100 times the fastest open-loop eigenvalue, 6001 extra points across each lightly
+    damped eigenvalue's resonance band, and |D| at w = inf.  Every loop stays below
+    0 dB, and flixpy's largest |L| over [8, inf) (Margins.largest_gain, which the
+    gain_stabilized check reports) is the sweep's to 1e-3 dB: at least it (less
+    rounding) and within the sweep's resolution above it."""
+    rows = []
+    for t, loop in LATERAL:
+        ol, m, _, _, _ = analysed(example, t, loop)
+        i = LOOPS.index(loop)
+        ev = np.linalg.eigvals(gain_sweep.multiloop_closed_loop(ol.A, ol.B, ol.C, ol.D, i, 0.0))
+        top = 100.0 * np.abs(ev).max()
+        parts = [np.geomspace(8.0, top, 20001)]
+        for lam in ev[(ev.imag > 0) & (-ev.real <= 0.2 * np.abs(ev))]:
+            sigma = max(abs(lam.real), 1e-9 * lam.imag)
+            parts.append(lam.imag + sigma * np.linspace(-30.0, 30.0, 6001))
+        w = np.unique(np.concatenate(parts))
+        w = w[(w >= 8.0) & (w <= top)]
+        dense = 20 * np.log10(np.abs(dense_loop_response(ol, i, w)))
+        o = [j for j in range(ol.n_inputs) if j != i]             # w = inf: G = D
+        D = ol.D
+        l_inf = D[i, i] + D[i, o] @ np.linalg.solve(np.eye(len(o)) - D[np.ix_(o, o)], D[o, i])
+        assert abs(l_inf) < 1.0
+        k = int(np.argmax(dense))
+        got = m.largest_gain(8.0, np.inf)
+        rows.append(f"T{t} {loop}: sweep {dense[k]:+.3f} dB at {w[k]:.4g} rad/s, "
+                    f"flixpy {got.magnitude_db:+.3f} dB at {got.frequency:.4g} rad/s")
+        assert dense.max() < 0.0, rows[-1]
+        assert got.magnitude_db < 0.0
+        assert dense.max() - 1e-9 <= got.magnitude_db <= dense.max() + 1e-3, rows[-1]
+    print("\nlargest |L| above 8 rad/s:\n  " + "\n  ".join(rows))

@@ -42,10 +42,11 @@ def test_the_example_meets_its_requirements_on_all_21_loops(example, requirement
     assert passed == 21
 
 
-def test_slacks_agree_with_the_requirements_checker_on_all_21_loops(example):
+@pytest.mark.parametrize("requirements", ["requirements.toml", "requirements_classical.toml"])
+def test_slacks_agree_with_the_requirements_checker_on_all_21_loops(example, requirements):
     import flixpy
 
-    req = load_requirements(EXAMPLES / "requirements.toml")
+    req = load_requirements(EXAMPLES / requirements)
     seen = 0
     for t in CONDITIONS:
         sf = flixpy.open_systems(example / "Analysis_Models" / f"T{t}" / f"Space_Plane_T{t}.h5")
@@ -64,7 +65,7 @@ def test_slacks_agree_with_the_requirements_checker_on_all_21_loops(example):
                     continue
                 worst = min(mine, key=lambda s: s.slack)
                 assert c.passed == (worst.slack >= 0), (t, loop, c.key, c.detail, worst)
-                if c.key.startswith(("gain_margin", "phase_margin", "disk")):
+                if c.key.startswith(("gain_margin", "phase_margin", "disk", "gain_stabilized")):
                     assert worst.value == pytest.approx(c.value, abs=1e-9), (t, loop, c.key)
             seen += 1
     assert seen == 21
