@@ -65,6 +65,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import FlixpyError
+from ..tomlfile import parse_toml, read_toml_text
 
 __all__ = ["load_requirements", "parse_requirements", "Requirements", "Check",
            "checks_text", "condition_of", "REQUIREMENT_KEYS"]
@@ -367,18 +368,6 @@ def _w(w) -> str:
 # ---------------------------------------------------------------------------
 # reading
 
-def _toml():
-    try:
-        import tomllib
-    except ImportError:                     # Python 3.10
-        try:
-            import tomli as tomllib         # type: ignore[no-redef]
-        except ImportError:
-            raise FlixpyError("reading a requirements file needs Python 3.11 (tomllib) or "
-                              "the 'tomli' package on Python 3.10") from None
-    return tomllib
-
-
 def load_requirements(path) -> Requirements:
     """Read and validate a requirements file (TOML, see the module docstring).
 
@@ -389,24 +378,12 @@ def load_requirements(path) -> Requirements:
         was expected: unknown keys, wrong types, negative thresholds, an
         unknown mode class.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlixpyError(f"cannot read the requirements file: {exc}", file=str(p)) from None
-    return parse_requirements(text, str(p))
+    return parse_requirements(read_toml_text(path, "requirements file"), str(Path(path)))
 
 
 def parse_requirements(text: str, source: str = "<requirements>") -> Requirements:
     """Validate requirements given as TOML text (see :func:`load_requirements`)."""
-    toml = _toml()
-    try:
-        data = toml.loads(text)
-    except toml.TOMLDecodeError as exc:
-        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
-        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
-        raise FlixpyError(f"not valid TOML: {msg}", file=source,
-                          line=int(m.group(1)) if m else None) from None
+    data = parse_toml(text, source, "requirements file")
     known = {"title", "default", "override"}
     for k in data:
         if k not in known:

@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import FlixpyError
+from ..tomlfile import parse_toml, read_toml_text
 
 __all__ = ["TuneSpec", "Options", "Goal", "load_tune", "parse_tune", "METHODS",
            "matches_condition"]
@@ -136,18 +137,6 @@ class TuneSpec:
         return [d for d in self.free if matches_condition(d.get("conditions"), condition, name)]
 
 
-def _toml():
-    try:
-        import tomllib
-    except ImportError:                      # Python 3.10
-        try:
-            import tomli as tomllib          # type: ignore[no-redef]
-        except ImportError:
-            raise FlixpyError("reading a tune file needs Python 3.11 (tomllib) or the 'tomli' "
-                              "package on Python 3.10") from None
-    return tomllib
-
-
 def load_tune(path) -> TuneSpec:
     """Read and validate a tune file (see the module docstring).
 
@@ -158,11 +147,7 @@ def load_tune(path) -> TuneSpec:
         what was expected.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlixpyError(f"cannot read the tune file: {exc}", file=str(p)) from None
-    return parse_tune(text, str(p), base=p.parent)
+    return parse_tune(read_toml_text(p, "tune file"), str(p), base=p.parent)
 
 
 def _number(v, where, source, lo=None, positive=False) -> float:
@@ -201,15 +186,8 @@ _GOAL_KEYS = {"name", "conditions", "system", "t_end", "dt", "steps", "pulses", 
 def parse_tune(text: str, source: str = "<tune>", base: Path | None = None) -> TuneSpec:
     """Validate a tune file given as TOML text (see :func:`load_tune`);
     relative paths are taken from ``base``."""
-    toml = _toml()
     base = Path(".") if base is None else base
-    try:
-        data = toml.loads(text)
-    except toml.TOMLDecodeError as exc:
-        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
-        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
-        raise FlixpyError(f"not valid TOML: {msg}", file=source,
-                          line=int(m.group(1)) if m else None) from None
+    data = parse_toml(text, source, "tune file")
     known = {"title", "requirements", "inputs", "open_loop", "options", "free", "goal", "lqr"}
     for k in data:
         if k not in known:

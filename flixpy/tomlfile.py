@@ -1,0 +1,80 @@
+"""flixpy's TOML files (requirements, tune files): read and decoded, errors located.
+
+Both kinds are TOML (Python 3.11 ``tomllib``; on 3.10 the ``tomli`` package
+when installed, otherwise reading one is an error that says so).  A file
+that cannot be read, or is not valid TOML, is one :class:`FlixpyError`
+naming the file, and the line for a syntax error.  What the tables mean is
+the business of each kind's module (:mod:`flixpy.analysis.requirements`,
+:mod:`flixpy.tuning.spec`).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from .errors import FlixpyError
+
+__all__ = ["read_toml_text", "parse_toml"]
+
+_AT_LINE = re.compile(r"\s*\(at line (\d+), column (\d+)\)")
+
+
+def read_toml_text(path, what: str) -> str:
+    """The text of a TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        The kind of file, for the message (``"requirements file"``).
+
+    Raises
+    ------
+    FlixpyError
+        "cannot read the <what>: ..." naming the file.
+    """
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FlixpyError(f"cannot read the {what}: {exc}", file=str(p)) from None
+
+
+def parse_toml(text: str, source: str, what: str) -> dict:
+    """TOML text decoded into tables.
+
+    Parameters
+    ----------
+    text : str
+    source : str
+        The file name the errors name.
+    what : str
+        The kind of file, for the message when no TOML reader is installed.
+
+    Raises
+    ------
+    FlixpyError
+        "not valid TOML: ..." naming ``source`` and the line, or that no
+        TOML reader is installed (Python 3.10 without ``tomli``).
+    """
+    toml = _toml(what)
+    try:
+        return toml.loads(text)
+    except toml.TOMLDecodeError as exc:
+        m = _AT_LINE.search(str(exc))
+        msg = _AT_LINE.sub("", str(exc))
+        raise FlixpyError(f"not valid TOML: {msg}", file=source,
+                          line=int(m.group(1)) if m else None) from None
+
+
+def _toml(what: str):
+    try:
+        import tomllib
+    except ImportError:                     # Python 3.10
+        try:
+            import tomli as tomllib         # type: ignore[no-redef]
+        except ImportError:
+            raise FlixpyError(f"reading a {what} needs Python 3.11 (tomllib) or the 'tomli' "
+                              "package on Python 3.10") from None
+    return tomllib
