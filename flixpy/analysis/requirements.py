@@ -68,7 +68,8 @@ from ..errors import FlixpyError
 from ..tomlfile import parse_toml, read_toml_text
 
 __all__ = ["load_requirements", "parse_requirements", "Requirements", "Check",
-           "checks_text", "condition_of", "REQUIREMENT_KEYS"]
+           "checks_text", "condition_of", "band", "in_band", "frequency_text",
+           "REQUIREMENT_KEYS"]
 
 OPEN_RE = re.compile(r"^open-loop system at\s+(.+)$", re.IGNORECASE)
 MODE_CLASSES = ("rigid", "aero", "slosh", "flex", "actuator", "control", "other")
@@ -233,11 +234,14 @@ def checks_text(req: Requirements, loops) -> str:
 # ---------------------------------------------------------------------------
 # the checks
 
-def _band(b) -> tuple[float, float]:
-    return float(b.get("from", 0.0)), float(b.get("to", math.inf))
+def band(item) -> tuple[float, float]:
+    """The band ``(from, to)`` of a requirement item, rad/s (defaults 0, inf)."""
+    return float(item.get("from", 0.0)), float(item.get("to", math.inf))
 
 
-def _in(w, lo, hi) -> bool:
+def in_band(w, lo, hi) -> bool:
+    """Whether frequency ``w`` lies in the band ``[lo, hi)`` (``hi = inf``
+    includes ``w = inf``)."""
     return lo <= w < hi or (w == math.inf and hi == math.inf)
 
 
@@ -246,38 +250,39 @@ def _band_text(lo, hi) -> str:
 
 
 def _gain(i, b, m) -> Check:
-    lo, hi = _band(b)
+    lo, hi = band(b)
     inc, red = float(b["increase_db"]), float(b["reduction_db"])
     req = (f"gain margin >= +{inc:g} dB (increase) and <= -{red:g} dB (reduction) at every "
            f"phase crossover, {_band_text(lo, hi)}")
-    items = [p for p in m.phase_crossovers if _in(p.frequency, lo, hi)]
+    items = [p for p in m.phase_crossovers if in_band(p.frequency, lo, hi)]
     if not items:
         return Check(f"gain_margin[{i}]", req, True, None, inc, "no phase crossover in the band")
     def slack(p):
         return p.gain_margin_db - inc if p.kind == "gain increase" else -red - p.gain_margin_db
     bad = [p for p in items if slack(p) < 0]
     worst = min(items, key=slack)
-    detail = f"worst {worst.gain_margin_db:+.3f} dB at {_w(worst.frequency)} ({worst.kind})"
+    detail = (f"worst {worst.gain_margin_db:+.3f} dB at {frequency_text(worst.frequency)} "
+              f"({worst.kind})")
     if bad:
         detail += "; violated at " + ", ".join(
-            f"{p.gain_margin_db:+.3f} dB at {_w(p.frequency)}" for p in bad)
+            f"{p.gain_margin_db:+.3f} dB at {frequency_text(p.frequency)}" for p in bad)
     return Check(f"gain_margin[{i}]", req, not bad, worst.gain_margin_db,
                  inc if worst.kind == "gain increase" else -red, detail)
 
 
 def _phase(i, b, m) -> Check:
-    lo, hi = _band(b)
+    lo, hi = band(b)
     need = float(b["min_deg"])
     req = f"|phase margin| >= {need:g} deg at every gain crossover, {_band_text(lo, hi)}"
-    items = [g for g in m.gain_crossovers if _in(g.frequency, lo, hi)]
+    items = [g for g in m.gain_crossovers if in_band(g.frequency, lo, hi)]
     if not items:
         return Check(f"phase_margin[{i}]", req, True, None, need, "no gain crossover in the band")
     bad = [g for g in items if abs(g.phase_margin_deg) < need]
     worst = min(items, key=lambda g: abs(g.phase_margin_deg))
-    detail = f"worst {worst.phase_margin_deg:+.2f} deg at {_w(worst.frequency)}"
+    detail = f"worst {worst.phase_margin_deg:+.2f} deg at {frequency_text(worst.frequency)}"
     if bad:
         detail += "; violated at " + ", ".join(
-            f"{g.phase_margin_deg:+.2f} deg at {_w(g.frequency)}" for g in bad)
+            f"{g.phase_margin_deg:+.2f} deg at {frequency_text(g.frequency)}" for g in bad)
     return Check(f"phase_margin[{i}]", req, not bad, worst.phase_margin_deg, need, detail)
 
 
@@ -297,7 +302,8 @@ def _disk(limit, m) -> Check:
     req = f"disk margin alpha >= {limit:g}"
     d = m.disk
     a = d.alpha if d is not None else 0.0
-    detail = (f"alpha {a:.4g}" + (f" at {_w(d.frequency)}: gain +-{d.gain_high_db:.2f} dB, "
+    detail = (f"alpha {a:.4g}" + (f" at {frequency_text(d.frequency)}: "
+                                   f"gain +-{d.gain_high_db:.2f} dB, "
                                    f"phase +-{d.phase_deg:.2f} deg"
                                    if d is not None and a > 0 and d.frequency is not None
                                    and d.gain_high_db is not None else ""))
@@ -311,18 +317,18 @@ def _delay(limit, m) -> Check:
     if dm is None:
         return Check("delay_margin_s", req, True, None, limit, "no gain crossover")
     return Check("delay_margin_s", req, dm >= limit, dm, limit,
-                 f"{dm:.4g} s at {_w(m.delay_margin_frequency)}")
+                 f"{dm:.4g} s at {frequency_text(m.delay_margin_frequency)}")
 
 
 def _peaks(i, b, m) -> Check:
-    lo, hi = _band(b)
+    lo, hi = band(b)
     modes = [str(x).lower() for x in b["modes"]]
     gdb = float(b["gain_db"])
     pdeg = b.get("phase_deg")
     req = (f"{'/'.join(modes)} peaks at least {gdb:g} dB below 0 dB"
            + (f" or {float(pdeg):g} deg from -180" if pdeg is not None else "")
            + (f", {_band_text(lo, hi)}" if (lo, hi) != (0.0, math.inf) else ""))
-    items = [k for k in m.peaks if k.mode_class in modes and _in(k.frequency, lo, hi)]
+    items = [k for k in m.peaks if k.mode_class in modes and in_band(k.frequency, lo, hi)]
     if not items:
         return Check(f"peaks[{i}]", req, True, None, gdb, "no such peak")
 
@@ -334,7 +340,7 @@ def _peaks(i, b, m) -> Check:
         max(bad, key=lambda k: k.magnitude_db)
     def one(k):
         return (f"{k.mode_class} {k.magnitude_db:+.2f} dB, {k.phase_distance_deg:.1f} deg from "
-                f"-180 at {_w(k.frequency)}")
+                f"-180 at {frequency_text(k.frequency)}")
     detail = f"highest {one(worst)}"
     if bad:
         detail = "violated: " + "; ".join(one(k) for k in bad)
@@ -342,24 +348,26 @@ def _peaks(i, b, m) -> Check:
 
 
 def _gain_stabilized(i, b, m) -> Check:
-    lo, hi = _band(b)
+    lo, hi = band(b)
     below = float(b.get("below_db", 0.0))
     limit = -below if below else 0.0
     req = f"|L| <= {limit:g} dB (gain-stabilized, no gain crossover), {_band_text(lo, hi)}"
     gains = m.band_gains(lo, hi)
     worst = max(gains, key=lambda g: g.magnitude_db)
-    crossings = [g for g in m.gain_crossovers if _in(g.frequency, lo, hi)]
+    crossings = [g for g in m.gain_crossovers if in_band(g.frequency, lo, hi)]
     bad = [g for g in gains if g.magnitude_db > limit]
-    detail = f"largest |L| {worst.magnitude_db:+.2f} dB at {_w(worst.frequency)}"
+    detail = f"largest |L| {worst.magnitude_db:+.2f} dB at {frequency_text(worst.frequency)}"
     if bad:
-        detail = ("violated: |L| " + ", ".join(f"{g.magnitude_db:+.2f} dB at {_w(g.frequency)}"
-                                                for g in bad))
+        detail = "violated: |L| " + ", ".join(
+            f"{g.magnitude_db:+.2f} dB at {frequency_text(g.frequency)}" for g in bad)
     if crossings:
-        detail += "; gain crossovers at " + ", ".join(_w(g.frequency) for g in crossings)
+        detail += "; gain crossovers at " + ", ".join(
+            frequency_text(g.frequency) for g in crossings)
     return Check(f"gain_stabilized[{i}]", req, not bad, worst.magnitude_db, limit, detail)
 
 
-def _w(w) -> str:
+def frequency_text(w) -> str:
+    """A frequency for people: ``"3.142 rad/s"``, ``"w = inf"``, ``"-"`` for None."""
     if w is None:
         return "-"
     return "w = inf" if w == math.inf else f"{w:.4g} rad/s"

@@ -46,6 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis.requirements import band, frequency_text, in_band
+
 __all__ = ["Slack", "margin_slacks", "goal_slack", "softmin", "cost", "BARRIER"]
 
 #: The cost of an unstable closed loop is at least this (every stable
@@ -88,18 +90,6 @@ class Slack:
     slack: float
 
 
-def _band(b) -> tuple[float, float]:
-    return float(b.get("from", 0.0)), float(b.get("to", math.inf))
-
-
-def _in(w, lo, hi) -> bool:
-    return lo <= w < hi or (w == math.inf and hi == math.inf)
-
-
-def _w(w) -> str:
-    return "w = inf" if w == math.inf else f"{w:.4g} rad/s"
-
-
 def margin_slacks(m, table: dict, condition: str = "", loop: str = "") -> list[Slack]:
     """The slacks of one loop's margins ``m`` under the requirement ``table``.
 
@@ -118,55 +108,56 @@ def margin_slacks(m, table: dict, condition: str = "", loop: str = "") -> list[S
         out.append(Slack(condition, loop, key, what, float(value), float(limit), float(slack)))
 
     for i, b in enumerate(table.get("gain_margin", [])):
-        lo, hi = _band(b)
+        lo, hi = band(b)
         inc, red = float(b["increase_db"]), float(b["reduction_db"])
         for p in m.phase_crossovers:
-            if not _in(p.frequency, lo, hi):
+            if not in_band(p.frequency, lo, hi):
                 continue
             if p.kind == "gain increase":
-                add(f"gain_margin[{i}]", f"GM at {_w(p.frequency)}", p.gain_margin_db, inc,
-                    (p.gain_margin_db - inc) / inc)
+                add(f"gain_margin[{i}]", f"GM at {frequency_text(p.frequency)}",
+                    p.gain_margin_db, inc, (p.gain_margin_db - inc) / inc)
             else:
-                add(f"gain_margin[{i}]", f"GM at {_w(p.frequency)}", p.gain_margin_db, -red,
-                    (-p.gain_margin_db - red) / red)
+                add(f"gain_margin[{i}]", f"GM at {frequency_text(p.frequency)}",
+                    p.gain_margin_db, -red, (-p.gain_margin_db - red) / red)
     for i, b in enumerate(table.get("phase_margin", [])):
-        lo, hi = _band(b)
+        lo, hi = band(b)
         need = float(b["min_deg"])
         for g in m.gain_crossovers:
-            if _in(g.frequency, lo, hi):
-                add(f"phase_margin[{i}]", f"PM at {_w(g.frequency)}", g.phase_margin_deg, need,
-                    (abs(g.phase_margin_deg) - need) / need)
+            if in_band(g.frequency, lo, hi):
+                add(f"phase_margin[{i}]", f"PM at {frequency_text(g.frequency)}",
+                    g.phase_margin_deg, need, (abs(g.phase_margin_deg) - need) / need)
     if "disk_margin_alpha" in table:
         a = float(table["disk_margin_alpha"])
         alpha = m.disk.alpha if m.disk is not None else 0.0
         add("disk_margin_alpha", "disk margin alpha", alpha, a, (alpha - a) / a)
     if "delay_margin_s" in table and getattr(m, "delay_margin", None) is not None:
         d = float(table["delay_margin_s"])
-        add("delay_margin_s", f"delay margin at {_w(m.delay_margin_frequency)}", m.delay_margin, d,
-            (m.delay_margin - d) / d)
+        add("delay_margin_s", f"delay margin at {frequency_text(m.delay_margin_frequency)}",
+            m.delay_margin, d, (m.delay_margin - d) / d)
     for i, b in enumerate(table.get("peaks", [])):
-        lo, hi = _band(b)
+        lo, hi = band(b)
         modes = [str(x).lower() for x in b["modes"]]
         gdb = float(b["gain_db"])
         pdeg = b.get("phase_deg")
         for k in m.peaks:
-            if k.mode_class not in modes or not _in(k.frequency, lo, hi):
+            if k.mode_class not in modes or not in_band(k.frequency, lo, hi):
                 continue
             s = (k.attenuation_db - gdb) / gdb
             if pdeg is not None:
                 s = max(s, (k.phase_distance_deg - float(pdeg)) / float(pdeg))
             if not math.isfinite(s):
                 s = -10.0 if s < 0 else 10.0
-            add(f"peaks[{i}]", f"{k.mode_class} peak at {_w(k.frequency)}", k.magnitude_db, -gdb, s)
+            add(f"peaks[{i}]", f"{k.mode_class} peak at {frequency_text(k.frequency)}",
+                k.magnitude_db, -gdb, s)
     for i, b in enumerate(table.get("gain_stabilized", [])):
-        lo, hi = _band(b)
+        lo, hi = band(b)
         below = float(b.get("below_db", 0.0))
         top = m.largest_gain(lo, hi)
         s = (-top.magnitude_db - below) / (below if below > 0 else CLEARANCE_SCALE_DB)
         if not math.isfinite(s):
             s = -10.0 if s < 0 else 10.0
-        add(f"gain_stabilized[{i}]", f"largest |L| at {_w(top.frequency)}", top.magnitude_db,
-            -below if below else 0.0, s)
+        add(f"gain_stabilized[{i}]", f"largest |L| at {frequency_text(top.frequency)}",
+            top.magnitude_db, -below if below else 0.0, s)
     limit = table.get("closed_loop_max_real")
     if limit is not None and float(limit) < 0 and m.closed_loop_max_real is not None:
         r = float(limit)
