@@ -367,31 +367,18 @@ class Margins:
                        f"counterclockwise -> {self.nyquist_unstable} unstable closed-loop "
                        f"poles (P - N); eigenvalues: {self.closed_loop_unstable} -> {word}")
         out.append("")
-        out.append("  Gain crossovers          freq (rad/s)   phase (deg)   PM (deg)  delay margin (s)")
-        for g in self.gain_crossovers:
-            out.append(f"  {'':24s} {g.frequency:12.6g} {g.phase_deg:13.3f} "
-                       f"{g.phase_margin_deg:10.3f}  {_fmt(g.delay_margin, '.4g'):>14s}")
-        if not self.gain_crossovers:
-            out.append("  (none)")
-        out.append("  Phase crossovers         freq (rad/s)   |L|           GM (dB)   kind"
-                   "            unstable poles as gain rises")
-        for p in self.phase_crossovers:
-            ch = ("" if p.stability_change is None else f"{p.stability_change:+d}")
-            out.append(f"  {'':24s} {_fmt(p.frequency, '12.6g'):>12s} {p.magnitude:13.5g} "
-                       f"{p.gain_margin_db:9.3f}   {p.kind:<15s} {ch}")
-        if not self.phase_crossovers:
-            out.append("  (none)")
-        out.append("  Peaks                    freq (rad/s)   |L| (dB)   phase (deg)  "
-                   "stabilization, mode")
-        for k in self.peaks:
-            st = (f"gain: {k.attenuation_db:.2f} dB below 0 dB" if k.kind == "gain stabilized"
-                  else f"phase: {k.phase_distance_deg:.1f} deg from -180")
-            mode = (f"{k.mode_class} {_fmt_complex(k.mode_eigenvalue)} "
-                    f"(zeta {k.mode_damping:.3g}; {k.mode_state})")
-            out.append(f"  {'':24s} {k.frequency:12.6g} {k.magnitude_db:10.3f} "
-                       f"{k.phase_deg:12.3f}  {st}; {mode}")
-        if not self.peaks:
-            out.append("  (none)")
+        out += _section("Gain crossovers          freq (rad/s)   phase (deg)   PM (deg)  "
+                        "delay margin (s)",
+                        [f"{g.frequency:12.6g} {g.phase_deg:13.3f} {g.phase_margin_deg:10.3f}  "
+                         f"{_fmt(g.delay_margin, '.4g'):>14s}" for g in self.gain_crossovers])
+        out += _section("Phase crossovers         freq (rad/s)   |L|           GM (dB)   kind"
+                        "            unstable poles as gain rises",
+                        [f"{_fmt(p.frequency, '12.6g'):>12s} {p.magnitude:13.5g} "
+                         f"{p.gain_margin_db:9.3f}   {p.kind:<15s} "
+                         + ("" if p.stability_change is None else f"{p.stability_change:+d}")
+                         for p in self.phase_crossovers])
+        out += _section("Peaks                    freq (rad/s)   |L| (dB)   phase (deg)  "
+                        "stabilization, mode", [_peak_row(k) for k in self.peaks])
         out.append("")
         out.append(f"  Gain margin (increase)  {_fmt(self.gm_high_db, '.3f')} dB at "
                    f"{_fmt(self.gm_high_frequency, '.6g')} rad/s")
@@ -412,6 +399,20 @@ class Margins:
         for n in self.notes:
             out.append(f"  note: {n}")
         return "\n".join(out)
+
+
+def _section(heading: str, rows: list[str]) -> list[str]:
+    """Lines of one section of :meth:`Margins.table`: its heading, then its
+    rows in the value columns, or "(none)"."""
+    return [f"  {heading}"] + ([f"  {'':24s} {r}" for r in rows] or ["  (none)"])
+
+
+def _peak_row(k: Peak) -> str:
+    st = (f"gain: {k.attenuation_db:.2f} dB below 0 dB" if k.kind == "gain stabilized"
+          else f"phase: {k.phase_distance_deg:.1f} deg from -180")
+    mode = (f"{k.mode_class} {_fmt_complex(k.mode_eigenvalue)} "
+            f"(zeta {k.mode_damping:.3g}; {k.mode_state})")
+    return f"{k.frequency:12.6g} {k.magnitude_db:10.3f} {k.phase_deg:12.3f}  {st}; {mode}"
 
 
 def _fmt(v, spec):
