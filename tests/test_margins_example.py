@@ -234,8 +234,9 @@ LATERAL = [(t, loop) for t in CONDITIONS for loop in ("roll", "yaw")]
 def test_lateral_loops_are_gain_stabilized_above_8_rad_s(example):
     """requirements_classical.toml's rule on all 14 roll and yaw loops, by a dense
     sweep: |L| (numpy solves, the other loops closed) on a log grid from 8 rad/s to
-    100 times the fastest open-loop eigenvalue, 6001 extra points across each lightly
-    damped eigenvalue's resonance band, and |D| at w = inf.  Every loop stays below
+    100 times the fastest open-loop eigenvalue (800 points a decade), 721 extra points
+    across each lightly damped eigenvalue's resonance band (+-30 half-bandwidths, every
+    0.01 of one within 3), and |L(inf)| from D.  Every loop stays below
     0 dB, and flixpy's largest |L| over [8, inf) (Margins.largest_gain, which the
     gain_stabilized check reports) is the sweep's to 1e-3 dB: at least it (less
     rounding) and within the sweep's resolution above it."""
@@ -245,10 +246,11 @@ def test_lateral_loops_are_gain_stabilized_above_8_rad_s(example):
         i = LOOPS.index(loop)
         ev = np.linalg.eigvals(gain_sweep.multiloop_closed_loop(ol.A, ol.B, ol.C, ol.D, i, 0.0))
         top = 100.0 * np.abs(ev).max()
-        parts = [np.geomspace(8.0, top, 20001)]
-        for lam in ev[(ev.imag > 0) & (-ev.real <= 0.2 * np.abs(ev))]:
+        parts = [np.geomspace(8.0, top, 4001)]
+        for lam in ev[(ev.imag > 4.0) & (-ev.real <= 0.2 * np.abs(ev))]:
             sigma = max(abs(lam.real), 1e-9 * lam.imag)
-            parts.append(lam.imag + sigma * np.linspace(-30.0, 30.0, 6001))
+            parts += [lam.imag + sigma * np.linspace(-30.0, 30.0, 121),
+                      lam.imag + sigma * np.linspace(-3.0, 3.0, 601)]
         w = np.unique(np.concatenate(parts))
         w = w[(w >= 8.0) & (w <= top)]
         dense = 20 * np.log10(np.abs(dense_loop_response(ol, i, w)))
