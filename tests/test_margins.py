@@ -481,3 +481,24 @@ def test_marginal_and_ill_posed_closed_loops():
                        np.array([[-2.0]])))                 # a static gain: one crossing
     assert [(p.frequency, p.gain_margin) for p in g.phase_crossovers] == [(0.0, 0.5)]
     assert g.closed_loop_stable and g.nyquist_consistent
+
+
+def test_response_is_the_loop_on_the_grid_and_its_dense_points():
+    # the same flex loop: Margins.response (what the report draws) holds every point of
+    # the given grid, more points near the lightly damped mode, and L there as the
+    # polynomials give it; it stays out of to_dict
+    wf, zf = 7.3, 0.002
+    num = np.polymul([0.02, 0.02], [1.0, 2 * 0.3 * wf, wf * wf])
+    den = np.polymul([1.0, 0.0, 0.0], [1.0, 2 * zf * wf, wf * wf])
+    grid = np.logspace(-1, 2, 60)
+    m = margins(tf_system(num, den), grid)
+    w, l = m.response
+    assert np.all(np.diff(w) > 0) and w[0] == grid[0] and w[-1] == grid[-1]
+    assert np.isin(grid, w).all()
+    near = lambda x: np.sum((x > 0.95 * wf) & (x < 1.05 * wf))
+    assert near(w) > near(grid) + 10
+    ref = poly_eval(num, den, w)
+    assert np.max(np.abs(l - ref) / np.abs(ref)) < 1e-9
+    d = m.to_dict()
+    assert "response" not in d and "transfer" not in d
+    json.dumps(d)

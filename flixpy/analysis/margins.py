@@ -230,7 +230,12 @@ class Margins:
     ``gain_maxima`` holds every local maximum of ``|L|`` searched (the
     ``peaks`` are those a lightly damped mode produces), ``transfer`` the
     loop transfer L itself (not in :meth:`to_dict`), with which
-    :meth:`largest_gain` evaluates the ends of a band.
+    :meth:`largest_gain` evaluates the ends of a band.  ``response`` is
+    ``(omega, L(j omega))`` on the search grid between ``omega_min`` and
+    ``omega_max`` (the given grid with the dense points added around lightly
+    damped poles and zeros, poles on the axis left out; not in
+    :meth:`to_dict`): what a chart of the loop draws, without evaluating L
+    again.
     """
 
     title: str
@@ -277,12 +282,14 @@ class Margins:
     closure_sign: int | None = None
     notes: list = field(default_factory=list)
     transfer: System | None = field(default=None, repr=False, compare=False)
+    response: tuple | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict:
         """JSON-serializable dictionary (non-finite numbers become None,
-        complex numbers ``[re, im]`` pairs), without ``transfer``."""
-        d = asdict(replace(self, transfer=None))
-        del d["transfer"]
+        complex numbers ``[re, im]`` pairs), without ``transfer`` and
+        ``response``."""
+        d = asdict(replace(self, transfer=None, response=None))
+        del d["transfer"], d["response"]
         return _jsonable(d)
 
     def band_gains(self, lo: float = 0.0, hi: float = math.inf) -> list[GainMaximum]:
@@ -603,6 +610,7 @@ def _margins(L: System, omega) -> Margins:
         l[inside] = ev(grid[inside])[:, 0, 0]
         if not inside.all():
             l[~inside] = ev(grid[~inside], check=False)[:, 0, 0]
+        res.response = (grid[inside], l[inside])
     except FlixpyError as exc:
         raise exc.located(title=L.title)
     if ev.info.fallback:

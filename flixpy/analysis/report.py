@@ -298,9 +298,8 @@ def analyze_open_loop(cond: Condition, opt: ReportOptions,
         name = loop_name(ol, i)
         log(f"  {cond.name}: {name} loop margins ({w.size} frequencies)")
         m = loop_margins(ol, i + 1, opt.closure_sign, w)
-        _, h = loop_response(ol, i + 1, opt.closure_sign, w)
         res.margins.append((name, m))
-        res.curves.append((name, w, h))
+        res.curves.append((name, *m.response))     # the margins' own response: no second solve
         if opt.requirements is not None:
             res.checks.append((name, opt.requirements.check(m, cond.name)))
     if res.curves:
@@ -404,10 +403,17 @@ class Trajectory(list):
 def _worker_init():
     """One BLAS thread per worker process: the processes share the cores, and
     the products are small (91 states: one thread takes a quarter less CPU
-    than two, which spin)."""
+    than two, which spin).  And matplotlib imported (0.4 s) while the main
+    process still reads the systems files."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
+    import matplotlib.backends.backend_svg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+
+def _started():
+    """A first task: the pool starts its processes (and their initializer) at once."""
 
 
 def _task(kind, arg, opt):
@@ -459,6 +465,24 @@ def analyze_trajectory(folder, options: ReportOptions | None = None,
     (:func:`flixpy.analysis.plots.decimate`).
     """
     opt = options or ReportOptions()
+    # at most two parts per systems file; the processes start before the files are read
+    files = sum(1 for p in Path(folder).rglob("*") if p.suffix.lower() in (".h5", ".hdf5")) \
+        if Path(folder).is_dir() else 0
+    jobs = _jobs(opt, 2 * max(files, 1))
+    if jobs == 1:
+        return _analyze(folder, opt, log, hint, None, 1)
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with cf.ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init) as pool:
+        for _ in range(jobs):
+            pool.submit(_started)
+        return _analyze(folder, opt, log, hint, pool, jobs)
+
+
+def _analyze(folder, opt, log, hint, pool, jobs) -> "Trajectory":
+    """:func:`analyze_trajectory` in this process (``pool`` None) or in ``pool``."""
     conds = find_conditions(folder, log)
     if not conds:
         raise FlixpyError(f"{folder}: no systems titled 'Open-Loop System at ...' or "
@@ -466,7 +490,6 @@ def analyze_trajectory(folder, options: ReportOptions | None = None,
                           f"it{hint}")
     log(f"report: {len(conds)} flight conditions: {', '.join(c.name for c in conds)}")
     tasks = [("open", c) for c in conds] + [("closed", c) for c in conds]
-    jobs = _jobs(opt, len(tasks))
     t0 = time.perf_counter()
     done = [0]
 
@@ -479,7 +502,7 @@ def analyze_trajectory(folder, options: ReportOptions | None = None,
         log(f"report: {what} done in {cpu:.2f} s CPU ({done[0]}/{len(tasks)}, {el:.1f} s"
             + (f", about {el / done[0] * left:.0f} s left)" if left else ")"))
 
-    if jobs == 1:
+    if pool is None:
         from threadpoolctl import threadpool_limits
 
         parts = []
@@ -494,25 +517,20 @@ def analyze_trajectory(folder, options: ReportOptions | None = None,
             names = list(dict.fromkeys(n for r in results for n, _w, _h in r.curves))
             charts = {n: loop_chart(n, results) for n in names}
     else:
-        import concurrent.futures as cf
-        import multiprocessing as mp
-
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
         log(f"report: {len(tasks)} parts in {jobs} processes")
-        with cf.ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init) as pool:
-            futures = [pool.submit(_task, kind, c, opt) for kind, c in tasks]
-            parts = []
-            for (kind, c), f in zip(tasks, futures):        # in order: deterministic
-                out, lines, cpu = f.result()
-                out.cond = c
-                progress(f"{c.name} {'open' if kind == 'open' else 'closed'} loop", lines, cpu)
-                parts.append(out)
-                if len(parts) == len(conds):                 # every open loop: the loop charts
-                    names = list(dict.fromkeys(n for r in parts for n, _w, _h in r.curves))
-                    chart_futures = {n: pool.submit(_task, "chart", (n, _only(n, parts)), opt)
-                                     for n in names}
-            results = [_merge(a, b) for a, b in zip(parts[:len(conds)], parts[len(conds):])]
-            charts = {n: f.result()[0] for n, f in chart_futures.items()}
+        futures = [pool.submit(_task, kind, c, opt) for kind, c in tasks]
+        parts = []
+        for (kind, c), f in zip(tasks, futures):        # in order: deterministic
+            out, lines, cpu = f.result()
+            out.cond = c
+            progress(f"{c.name} {'open' if kind == 'open' else 'closed'} loop", lines, cpu)
+            parts.append(out)
+            if len(parts) == len(conds):                 # every open loop: the loop charts
+                names = list(dict.fromkeys(n for r in parts for n, _w, _h in r.curves))
+                chart_futures = {n: pool.submit(_task, "chart", (n, _only(n, parts)), opt)
+                                 for n in names}
+        results = [_merge(a, b) for a, b in zip(parts[:len(conds)], parts[len(conds):])]
+        charts = {n: f.result()[0] for n, f in chart_futures.items()}
     out = Trajectory(results)
     out.loop_charts = charts
     return out
