@@ -9,6 +9,7 @@
 
 import os
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -105,6 +106,47 @@ def test_a_killed_worker_loses_only_its_cases(tmp_path):
         alone = evaluate(j, k)
         assert np.array_equal(a.margins[k], alone.margins[0], equal_nan=True)
         assert np.array_equal(a.values[k], alone.values)
+
+
+
+class _DiesBeforeASubmit(LocalExecutor):
+    """Kills a worker just before the 31st submission and waits until the pool knows:
+    the submission itself then meets the broken pool (BrokenProcessPool from submit,
+    not from a future), as when a worker dies while the results are handled."""
+
+    def __init__(self, workers):
+        super().__init__(workers)
+        self.submitted = 0
+        self.killed = []
+
+    def submit(self, k):
+        self.submitted += 1
+        if self.submitted == 31 and not self.killed:
+            pid = self.worker_pids()[0]
+            os.kill(pid, signal.SIGKILL)
+            self.killed.append(pid)
+            for _ in range(500):
+                if getattr(self._pool, "_broken", False):
+                    break
+                time.sleep(0.01)
+        return super().submit(k)
+
+
+def test_a_worker_lost_between_results_and_the_next_submission(tmp_path):
+    from flixpy.dispersion.engine import evaluate
+    from test_dispersion_closed_form import DISPERSION as GAIN, LOOP
+
+    (tmp_path / "loop.Inp").write_text(LOOP)
+    (tmp_path / "gain.Inp").write_text(GAIN.format(n=60))
+    j = load_job(tmp_path / "gain.Inp")
+    with _DiesBeforeASubmit(2) as ex:
+        stats = run(j, tmp_path / "killed.h5", ex)
+    assert ex.killed and ex.restarts >= 1
+    assert stats.cases == 60 and stats.failed == 0
+    a = read_results(tmp_path / "killed.h5")
+    assert a.done.all() and not a.failed.any()
+    for k in range(60):
+        assert np.array_equal(a.margins[k], evaluate(j, k).margins[0], equal_nan=True)
 
 
 def test_a_case_that_cannot_be_built_is_recorded_with_its_message(tmp_path):

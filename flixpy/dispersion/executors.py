@@ -242,11 +242,19 @@ def run_cases(executor: CaseExecutor, fn: Callable, job, cases, *, window: int |
     pending: dict = {}
     attempts: dict[int, int] = {}
     while todo or pending:
-        while todo and len(pending) < window:
-            k = todo.popleft()
-            pending[executor.submit(k)] = k
-        done = executor.wait(set(pending), timeout=5.0)
         broken = False
+        while todo and len(pending) < window:
+            try:
+                fut = executor.submit(todo[0])
+            except BaseException as exc:              # noqa: BLE001 - sorted out below
+                if isinstance(exc, (KeyboardInterrupt, SystemExit)) or not executor.lost(exc):
+                    raise
+                # a worker died since the last results: the pool refuses new cases;
+                # its pending futures fail too and are taken back below
+                broken = True
+                break
+            pending[fut] = todo.popleft()
+        done = executor.wait(set(pending), timeout=5.0) if pending else set()
         for fut in done:
             k = pending.pop(fut)
             try:
