@@ -72,7 +72,8 @@ def test_bad_tune_files_get_one_line(tmp_path, capsys, extra, message):
                              "--starts", "1")
     assert code == 1, (out, err)
     lines = [x for x in err.splitlines() if x.startswith("flixpy:")]
-    assert len(lines) == 1 and lines[0].startswith("flixpy: error: ") and message in lines[0], err
+    assert len(lines) == 1 and lines[0].startswith(f"flixpy: error: {tmp_path / 't.toml'}:") \
+        and message in lines[0], err                          # the tune file named, then the table
     assert "Traceback" not in err and "internal error" not in err
 
 
@@ -81,3 +82,19 @@ def test_usage_errors_exit_2(capsys):
     assert run_cli(capsys, "tune")[0] == 2
     assert run_cli(capsys, "tune", toml, "--method", "simplex")[0] == 2
     assert run_cli(capsys, "tune", toml, "--starts", "0")[0] == 2
+
+
+def test_a_free_parameter_without_field_names_the_tune_file(tmp_path, capsys):
+    # tools/fuzz_specs.py: a [[free]] table's field made a number gave the message without
+    # the file ("[[free]] #1: a filter parameter needs 'field' ...")
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text('inputs = ["lead_double_integrator.Inp"]\nopen_loop = "Lead-Lag Loop"\n'
+                    "[[free]]\ndataset = 'Lead-Lag Loop'\nblock = 1\nfield = -9223372036854775808\n"
+                    "bounds = [1.0, 2.0]\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--max-evaluations", "2",
+                             "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == (
+        f"flixpy: error: {tune}: [[free]] #1: a filter parameter needs 'field' (lowpass2: wn, "
+        "zeta; notch: wn, zeta_num, zeta_den; leadlag: zero, pole; lowpass1: w)")

@@ -126,9 +126,12 @@ class Condition:
         self.condition = condition_of(self.open_loop)
         self.name = self.path.stem
         here = lambda d: matches_condition(d.get("conditions"), self.condition, self.name)  # noqa: E731
-        self.designs = [resolve_design(d, self.inp, spec.base, d.get("where", "[[lqr]]"), others)
-                        for d in spec.lqr if here(d)]
-        self.params: list[FreeParameter] = [self._resolve(d) for d in spec.free if here(d)]
+        try:            # the declarations' messages name their table; the file is the tune file
+            self.designs = [resolve_design(d, self.inp, spec.base, d.get("where", "[[lqr]]"), others)
+                            for d in spec.lqr if here(d)]
+            self.params: list[FreeParameter] = [self._resolve(d) for d in spec.free if here(d)]
+        except FlixpyError as exc:
+            raise exc.located(file=spec.source) from None
         linked = {t.place: des.path.name for des in self.designs for t, *_ in des.links}
         for p in self.params:
             for t in p.targets:
