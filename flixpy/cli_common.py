@@ -23,6 +23,7 @@ from pathlib import Path
 import click
 
 from .errors import FlixpyError
+from .limits import MAX_FREQUENCIES
 
 __all__ = ["log", "Sign", "FiniteFloat", "Positive", "OutputFile", "SYSTEMS", "TITLE", "frequency_grid",
            "closure_option", "require_option", "grid", "check_output", "write_output", "csv_text", "OUT_HINT",
@@ -117,7 +118,7 @@ def frequency_grid(f):
     """The options of the frequency grid (``--grid``, ``--wmin``, ``--wmax``)
     and ``--closure``."""
     for option in reversed([
-        click.option("--grid", "n_grid", type=click.IntRange(min=2), default=44000,
+        click.option("--grid", "n_grid", type=click.IntRange(min=2, max=MAX_FREQUENCIES), default=44000,
                      show_default=True, help="Number of log-spaced frequencies (at least 2)."),
         click.option("--wmin", type=FiniteFloat(min=0.0, min_open=True), default=1e-3,
                      show_default=True, help="Lowest frequency (rad/s)."),

@@ -16,6 +16,7 @@ import click
 
 from .cli_common import OutputFile, check_output, log, require_option
 from .errors import FlixpyError
+from .limits import MAX_CASES, MAX_FREQUENCIES
 
 __all__ = ["dispersions", "Progress"]
 
@@ -98,7 +99,7 @@ def _one_case(job, k, systems, quiet):
 @click.command(name="dispersions")
 @click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--dataset", "-d", metavar="TITLE", help="The dispersion dataset (when the file has several).")
-@click.option("--cases", "n_cases", type=click.IntRange(min=1), metavar="N",
+@click.option("--cases", "n_cases", type=click.IntRange(min=1, max=MAX_CASES), metavar="N",
               help="Number of Monte Carlo draws, in place of the file's 'Number of Cases'.")
 @click.option("--seed", type=click.IntRange(min=0), metavar="S", help="Base seed, in place of the file's.")
 @click.option("--workers", "-w", type=click.IntRange(min=1), metavar="N",
@@ -106,7 +107,7 @@ def _one_case(job, k, systems, quiet):
 @click.option("--scheduler", metavar="ADDRESS",
               help="Run on a Dask distributed cluster (e.g. tcp://host:8786) instead of local workers.")
 @require_option("Requirements file (TOML), in place of the file's 'Requirements File'.")
-@click.option("--grid", "n_grid", type=click.IntRange(min=100), metavar="N",
+@click.option("--grid", "n_grid", type=click.IntRange(min=100, max=MAX_FREQUENCIES), metavar="N",
               help="Frequency points of the margins' grid (log-spaced 1e-3..1e3 rad/s), in place "
                    "of the file's 'Frequency Points' (default: the margins' default grid).")
 @click.option("--out", "-o", type=OutputFile((".h5", ".hdf5"), "results file"), metavar="FILE",

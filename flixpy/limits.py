@@ -20,6 +20,7 @@ import os
 from .errors import FlixpyError
 
 __all__ = ["DEFAULT_MAX_SIGNALS", "MAX_SIGNALS_VARIABLE", "MAX_MAGNITUDE", "MAX_DIGITS", "MAX_LINE_LENGTH",
+           "MAX_CASES", "MAX_FREQUENCIES",
            "max_signals", "check_size"]
 
 #: The default of :func:`max_signals`.  A dense n-by-n matrix of doubles takes
@@ -46,6 +47,18 @@ MAX_LINE_LENGTH = 10000
 #: A whole number (count, index, order) has at most this many digits: more
 #: is beyond any size limit, and Python refuses to convert more than 4300.
 MAX_DIGITS = 18
+
+#: The most cases one dispersion run may have (Monte Carlo draws times vertex
+#: corners): ten million is some 8 days of the T82 example on two cores and
+#: 30 million rows of the results file; the run lists its case numbers and
+#: the results file sizes its tables by the count before the first case.
+MAX_CASES = 10_000_000
+
+#: The most points of a frequency grid (``--grid``, a dispersion file's
+#: ``Frequency Points``, a tune file's ``grid_points``): 23 times the default
+#: 44000; one response of the example's 91-state system on it takes minutes
+#: and every loop holds a few arrays of it.
+MAX_FREQUENCIES = 1_000_000
 
 
 def max_signals() -> int:

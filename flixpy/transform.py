@@ -21,7 +21,7 @@ from lark.exceptions import VisitError
 from . import datasets as ds
 from .errors import FlixpyError, InputError
 from .fortran import NUMBER
-from .limits import check_size
+from .limits import MAX_CASES, MAX_FREQUENCIES, check_size
 from .linelexer import integer, number, numbers, parse_lines, size
 from .parameters import DISPERSIBLE, KIND_ALIASES
 from .physics.tvc import ENGINE_TYPES
@@ -894,6 +894,9 @@ class DispersionT(DatasetTransformer):
             out.n_cases = integer(value, "Number of Cases", line)
             if out.n_cases < 1:
                 raise self.err(f"Number of Cases: expected 1 or more, found {out.n_cases}", line)
+            if out.n_cases > MAX_CASES:
+                raise self.err(f"Number of Cases: {out.n_cases} is beyond the limit of {MAX_CASES} "
+                               "cases of one run (docs/dispersions.md)", line)
         elif kind == "SEED":
             out.seed = integer(value, "Base Seed", line)
             if out.seed < 0:
@@ -909,5 +912,6 @@ class DispersionT(DatasetTransformer):
             out.target = (p, c)
         elif kind == "FREQUENCIES":
             out.n_frequencies = integer(value, "Frequency Points", line)
-            if out.n_frequencies < 100:
-                raise self.err(f"Frequency Points: expected 100 or more, found {out.n_frequencies}", line)
+            if not 100 <= out.n_frequencies <= MAX_FREQUENCIES:
+                raise self.err(f"Frequency Points: expected 100 to {MAX_FREQUENCIES}, found "
+                               f"{out.n_frequencies}", line)

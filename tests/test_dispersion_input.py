@@ -76,7 +76,7 @@ BAD = [
     ("Number of Cases     : 40\n", "", 8, "'Number of Cases : N' is needed"),
     ("Base Seed           : 82\n", "Base Seed : 82\nTarget Probability, Confidence : 0.99 1.2\n", 9,
      "both must lie strictly between 0 and 1"),
-    ("Base Seed           : 82\n", "Base Seed : 82\nFrequency Points : 10\n", 9, "expected 100 or more"),
+    ("Base Seed           : 82\n", "Base Seed : 82\nFrequency Points : 10\n", 9, "expected 100 to 1000000, found 10"),
     ("flight vehicle  Xcg                    : uniform -0.5 +0.5\n",
      "flight vehicle  Xcg : uniform 0.5 -0.5\n", 9, "the low end must be below the high end"),
     ("flight vehicle  Xcg                    : uniform -0.5 +0.5\n",
@@ -161,3 +161,40 @@ def test_flixpy_run_does_not_run_it(tmp_path, capsys):
     assert e.value.code == 1
     assert "is run by 'flixpy dispersions FILE'" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.Inp"]
+
+
+# tools/fuzz_specs.py: 'Number of Cases : 999999999999999999' reached "internal error:
+# MemoryError" (the run lists its case numbers), and 'Frequency Points' of 18 digits or
+# '--grid 999999999999' too (the grid allocated); both have a limit where they enter.
+def test_more_cases_than_a_run_may_have(tmp_path):
+    text = (HEAD + PARAMS).replace("Number of Cases     : 40\n", "Number of Cases     : 999999999999999999\n")
+    with pytest.raises(FlixpyError) as e:
+        parse(text.format(inp=T82))
+    assert str(e.value) == ("d.Inp:7: dispersion 'Dispersions at T=82 sec': Number of Cases: "
+                            "999999999999999999 is beyond the limit of 10000000 cases of one run "
+                            "(docs/dispersions.md)")
+    # the draws times the 2**m corners of m vertex lines: located at the line that passes it
+    vertex = "".join(f"flight vehicle engine {k} thrust : vertex -1% +1%\n" for k in range(1, 7))
+    vertex += "".join(f"modal data mode {k} frequency : vertex -1% +1%\n" for k in (1, 2))
+    path = write(tmp_path, "flight vehicle Xcg : uniform -0.5 0.5\n" + vertex)
+    with pytest.raises(FlixpyError) as e:
+        load_job(path, n_cases=50000)
+    assert str(e.value) == ("d.Inp:17: dispersion 'Dispersions at T=82 sec': mode 2 frequency: 50000 "
+                            "draws at the 256 corners of the vertex lines up to this one are 12800000 "
+                            "cases, beyond the limit of 10000000 cases of one run (docs/dispersions.md)")
+
+
+def test_a_grid_larger_than_the_limit(capsys):
+    text = (HEAD + PARAMS).replace("Base Seed           : 82\n",
+                                   "Base Seed : 82\nFrequency Points : 999999999999999999\n")
+    with pytest.raises(FlixpyError) as e:
+        parse(text.format(inp=T82))
+    assert str(e.value) == ("d.Inp:9: dispersion 'Dispersions at T=82 sec': Frequency Points: expected "
+                            "100 to 1000000, found 999999999999999999")
+    for argv in (["dispersions", str(T82), "--grid", "999999999999"],
+                 ["dispersions", str(T82), "--cases", "10000001"],
+                 ["margins", str(T82.with_suffix(".h5")), "x", "--grid", "999999999999"]):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2, argv                    # a usage error
+        assert "Traceback" not in capsys.readouterr().err

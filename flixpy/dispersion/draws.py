@@ -31,6 +31,7 @@ from scipy.special import ndtr, ndtri
 
 from ..datasets import DispersedParameter
 from ..errors import FlixpyError
+from ..limits import MAX_CASES
 from ..parameters import Parameter
 
 __all__ = ["Dispersed", "CasePlan", "delta", "stream"]
@@ -89,7 +90,19 @@ class CasePlan:
                 raise FlixpyError(f"{d.spec.field}: a relative (%) dispersion of a value that is 0 "
                                   "changes nothing; give the delta in the field's units",
                                   line=d.spec.line)
-        return cls(tuple(lines), int(seed or 0), int(n_draws))
+        n, corners = int(n_draws), 1
+        if n > MAX_CASES:
+            raise FlixpyError(f"{n} cases is beyond the limit of {MAX_CASES} cases of one run "
+                              "(docs/dispersions.md)")
+        for d in lines:
+            if d.spec.distribution == "vertex":
+                corners *= 2
+                if n * corners > MAX_CASES:
+                    raise FlixpyError(f"{d.spec.field}: {n} draws at the {corners} corners of the vertex "
+                                      f"lines up to this one are {n * corners} cases, beyond the limit "
+                                      f"of {MAX_CASES} cases of one run (docs/dispersions.md)",
+                                      line=d.spec.line)
+        return cls(tuple(lines), int(seed or 0), n)
 
     @property
     def vertex(self) -> tuple:
