@@ -40,7 +40,12 @@ def test_the_table_and_the_exit_status(capsys):
 BAD = [
     ("inputs = 3\n", "'inputs' must be a list"),
     ("[options]\nmethod = 'simplex'\n", "expected one of cobyqa"),
-    ("[options]\nstarts = 0\n", "whole number >= 1"),
+    ("[options]\nstarts = 0\n", "[options] starts: expected a whole number from 1 to 100, got 0"),
+    ("[options]\nstall = 0\n", "[options] stall: expected a whole number >= 1, got 0"),
+    ("[options]\ngrid_points = 99999999999\n",            # tools/fuzz_specs.py: MemoryError
+     "[options] grid_points: expected a whole number from 50 to 1000000, got 99999999999"),
+    ("[options]\ndigits = 9223372036854775807\n",         # --write: "precision too big"
+     "[options] digits: expected a whole number from 2 to 17, got 9223372036854775807"),
     ("[options]\nspread = 2.0\n", "0 < spread <= 1"),
     ("[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'Kx'\nbounds = [-10.0, -0.1]\n", "did you mean 'K'"),
     ("[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 5\nbounds = [-10.0, -0.1]\n", "'gain' must be a label"),

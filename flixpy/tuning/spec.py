@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import FlixpyError
+from ..limits import MAX_FREQUENCIES
 from ..tomlfile import parse_toml, read_toml_text
 
 __all__ = ["TuneSpec", "Options", "Goal", "load_tune", "parse_tune", "METHODS",
@@ -160,10 +161,17 @@ def _number(v, where, source, lo=None, positive=False) -> float:
     return v
 
 
-def _int(v, where, source, lo=1) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise FlixpyError(f"{where}: expected a whole number >= {lo}, got {v!r}", file=source)
+def _int(v, where, source, lo=1, hi=None) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo or hi is not None and v > hi:
+        want = f">= {lo}" if hi is None else f"from {lo} to {hi}"
+        raise FlixpyError(f"{where}: expected a whole number {want}, got {v!r}", file=source)
     return v
+
+
+#: [options] key -> (lowest, highest) whole number: the starts as --starts allows, the digits
+#: a double has, the grid a search can hold (flixpy.limits.MAX_FREQUENCIES).
+_INT_RANGES = {"starts": (1, 100), "max_evaluations": (1, None), "digits": (2, 17),
+               "grid_points": (50, MAX_FREQUENCIES), "stall": (1, None)}
 
 
 def _selector(v, where, source):
@@ -258,8 +266,8 @@ def _options(o, source) -> Options:
             if v not in METHODS:
                 raise FlixpyError(f"{w}: expected one of {', '.join(METHODS)}, got {v!r}", file=source)
             opt.method = v
-        elif k in ("starts", "max_evaluations", "digits", "grid_points", "stall"):
-            setattr(opt, k, _int(v, w, source, lo={"grid_points": 50, "digits": 2}.get(k, 1)))
+        elif k in _INT_RANGES:
+            setattr(opt, k, _int(v, w, source, *_INT_RANGES[k]))
         elif k == "seed":
             opt.seed = _int(v, w, source, lo=0)
         elif k == "spread":
