@@ -103,3 +103,26 @@ def test_a_free_parameter_without_field_names_the_tune_file(tmp_path, capsys):
     assert err.strip().splitlines()[-1] == (
         f"flixpy: error: {tune}: [[free]] #1: a filter parameter needs 'field' (lowpass2: wn, "
         "zeta; notch: wn, zeta_num, zeta_den; leadlag: zero, pole; lowpass1: w)")
+
+
+@pytest.mark.parametrize("signals, message", [
+    ("steps = [ { input = 9223372036854775807, amplitude = 1.0, start = 0.0 } ]\noutput = 1",
+     "[[goal]] #1: input 9223372036854775807 does not exist: system 'Lead-Lag Loop on a Double "
+     "Integrator' has inputs 1..1 (input numbers are 1-based)"),
+    ("steps = [ { input = 1, amplitude = 1.0, start = 0.0 } ]\noutput = 0",
+     "[[goal]] #1: output 0 does not exist: system 'Lead-Lag Loop on a Double Integrator' has "
+     "outputs 1..1 (output numbers are 1-based)"),
+])
+def test_a_goal_signal_that_does_not_exist_names_the_tune_file(tmp_path, capsys, signals, message):
+    # tools/fuzz_specs.py: a [[goal]] input of 2**63 - 1 gave "input ... does not exist: ..."
+    # without the tune file or the goal, from the first evaluation of the search
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text('inputs = ["lead_double_integrator.Inp"]\nopen_loop = "Lead-Lag Loop"\n'
+                    "[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-10.0, -0.1]\n"
+                    f"[[goal]]\nsystem = 'Lead-Lag Loop'\nt_end = 1.0\n{signals}\nmeasure = 'peak'\n"
+                    "max = 1.0\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--max-evaluations", "2",
+                             "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == f"flixpy: error: {tune}: {message}"

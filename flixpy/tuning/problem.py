@@ -84,6 +84,19 @@ def find_title(inp: InputFile, given: str, what: str, steps=None) -> str:
                       file=inp.name)
 
 
+def _check_signals(g, sysm, source) -> None:
+    """The inputs and the output a goal names exist in its system, else an error naming
+    the tune file and the goal (not first met in a worker, mid-search)."""
+    from ..analysis.sim import select
+
+    try:
+        for inp in [s[0] for s in g.steps] + [p[0] for p in g.pulses]:
+            select(sysm, [inp], "inputs")
+        select(sysm, [g.output], "outputs")
+    except FlixpyError as exc:
+        raise FlixpyError(f"{g.where or g.name}: {exc.message}", file=source) from None
+
+
 def _axis(n: int, i: int) -> str | None:
     return ("roll", "pitch", "yaw")[i] if n == 3 else None
 
@@ -144,6 +157,8 @@ class Condition:
         order = {d.title: i for i, d in enumerate(steps)}
         last = max([self.open_loop, *self.goal_systems.values()], key=lambda t: order[t])
         self.rb = Rebuilder(self.inp, until=last)
+        for g in self.goals:
+            _check_signals(g, self.rb.nominal.system(self.goal_systems[g.name]), spec.source)
         ol = self.rb.nominal.system(self.open_loop)
         if ol.n_inputs != ol.n_outputs:
             raise FlixpyError(f"'{self.open_loop}' has {ol.n_inputs} inputs and {ol.n_outputs} "

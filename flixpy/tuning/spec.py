@@ -116,6 +116,7 @@ class Goal:
     step_time: float = 0.0
     conditions: list | None = None
     name: str = ""
+    where: str = ""                                 # "[[goal]] #n", for messages
 
 
 @dataclass
@@ -302,7 +303,8 @@ def _goal(g, where, source) -> Goal:
         raise FlixpyError(f"{where} measure: expected one of {', '.join(MEASURES)}, got "
                           f"{g['measure']!r}", file=source)
     goal = Goal(system=g["system"], output=_signal(g["output"], f"{where} output", source),
-                measure=g["measure"], t_end=_number(g["t_end"], f"{where} t_end", source, positive=True))
+                measure=g["measure"], t_end=_number(g["t_end"], f"{where} t_end", source, positive=True),
+                where=where)
     goal.dt = _number(g.get("dt", 0.01), f"{where} dt", source, positive=True)
     if goal.t_end / goal.dt > 1e6:
         raise FlixpyError(f"{where}: t_end/dt is over a million steps", file=source)
