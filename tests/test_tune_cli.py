@@ -41,6 +41,10 @@ BAD = [
     ("inputs = 3\n", "'inputs' must be a list"),
     ("[options]\nmethod = 'simplex'\n", "expected one of cobyqa"),
     ("[options]\nstarts = 0\n", "[options] starts: expected a whole number from 1 to 100, got 0"),
+    ("[[free]]\ndataset = 'Lead-Lag Loop'\nblock = 'Lead-Lag'\nfield = 'zero'\nbounds = [-1e29, 20.0]\n",
+     # tools/fuzz_specs.py: the search reached zero = 0, "internal error: ZeroDivisionError"
+     "[[free]] #1: a filter's zero is a frequency (rad/s): the bounds must be positive, got "
+     "[-1e+29, 20]"),
     ("[options]\nstall = 0\n", "[options] stall: expected a whole number >= 1, got 0"),
     ("[options]\ngrid_points = 99999999999\n",            # tools/fuzz_specs.py: MemoryError
      "[options] grid_points: expected a whole number from 50 to 1000000, got 99999999999"),

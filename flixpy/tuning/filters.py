@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from ..errors import FlixpyError
 
-__all__ = ["SHAPES", "Shape", "identify", "parameters", "coefficients"]
+__all__ = ["SHAPES", "FREQUENCIES", "Shape", "identify", "parameters", "coefficients"]
 
 
 def _close(a: float, b: float, rtol: float = 1e-9) -> bool:
@@ -139,6 +139,9 @@ SHAPES = {s.name: s for s in (
     Shape("leadlag", ("zero", "pole"), 1, 1, "k (s/zero + 1)/(s/pole + 1)"),
     Shape("lowpass1", ("w",), 0, 1, "k w/(s + w)"),
 )}
+
+#: The parameters that are frequencies (rad/s): positive in every shape that has them.
+FREQUENCIES = ("wn", "zero", "pole", "w")
 
 
 def identify(num: list[float], den: list[float], field: str | None = None) -> Shape:

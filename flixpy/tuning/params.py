@@ -470,6 +470,11 @@ def resolve(decl: dict, inp: InputFile, where: str = "free parameter") -> FreePa
     nominals = [t.read(d) for t in targets]
     nominal = nominals[0] if mode == "value" else 1.0
     lo, hi = declared_bounds(decl, nominal, mode, where)
+    if kind == "block" and fld in filters.FREQUENCIES and not lo > 0:
+        # the filter forms are read only with positive frequencies, and a lead-lag's zero
+        # divides: a search that reached 0 failed mid-way (ZeroDivisionError)
+        raise FlixpyError(f"{where}: a filter's {fld} is a frequency (rad/s): the bounds must be "
+                          f"positive, got [{lo:g}, {hi:g}]")
     scale = decl.get("scale")
     if scale not in (None, "log", "linear"):
         raise FlixpyError(f"{where}: 'scale' must be \"log\" or \"linear\"")
