@@ -15,9 +15,11 @@ from pathlib import Path
 
 from .errors import FlixpyError
 
-__all__ = ["read_toml_text", "parse_toml"]
+__all__ = ["read_toml_text", "parse_toml", "as_float", "shown"]
 
 _AT_LINE = re.compile(r"\s*\(at line (\d+), column (\d+)\)")
+_INT_DIGITS = 4300
+_LONG_NUMBER = re.compile(r"[0-9_]{%d,}" % (_INT_DIGITS + 1))
 
 
 def read_toml_text(path, what: str) -> str:
@@ -66,6 +68,10 @@ def parse_toml(text: str, source: str, what: str) -> dict:
         msg = _AT_LINE.sub("", str(exc))
         raise FlixpyError(f"not valid TOML: {msg}", file=source,
                           line=int(m.group(1)) if m else None) from None
+    except ValueError:      # a whole number beyond Python's int conversion limit (4300 digits)
+        m = _LONG_NUMBER.search(text)
+        raise FlixpyError(f"not valid TOML: a whole number of more than {_INT_DIGITS} digits",
+                          file=source, line=text.count("\n", 0, m.start()) + 1 if m else None) from None
 
 
 def _toml(what: str):
@@ -78,3 +84,25 @@ def _toml(what: str):
             raise FlixpyError(f"reading a {what} needs Python 3.11 (tomllib) or the 'tomli' "
                               "package on Python 3.10") from None
     return tomllib
+
+
+def as_float(v) -> float | None:
+    """A TOML value as a float: None for what is not a number (a boolean, a
+    string, a table) and for a whole number beyond a double's range (TOML
+    integers have any number of digits here; ``float()`` of them overflows)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    try:
+        return float(v)
+    except OverflowError:
+        return None
+
+
+def shown(v, width: int = 40) -> str:
+    """A TOML value in a message: its repr, at most ``width`` characters."""
+    text = repr(v)
+    if len(text) <= width:
+        return text
+    if isinstance(v, int) and not isinstance(v, bool):
+        return f"a whole number of {len(text.lstrip('-'))} digits"
+    return text[:width - 3] + "..."

@@ -241,3 +241,20 @@ def test_checks_text_counts():
     m = margins(third_order(2.0))
     text = checks_text(req, [("a", req.check(m)), ("b", req.check(margins(third_order(10.0))))])
     assert "a: PASS" in text and "b: FAIL" in text and text.endswith("1 of 2 loops FAIL: b")
+
+
+@pytest.mark.parametrize("text, message", [
+    # tools/fuzz_specs.py: a 401-digit whole number reached "internal error: OverflowError: int
+    # too large to convert to float", and one of 5000 digits a ValueError inside tomllib
+    ("[default]\ndisk_margin_alpha = 1" + "0" * 400,
+     "bad.toml: [default] disk_margin_alpha: expected a number, got a whole number of 401 digits"),
+    ("[default]\ngain_margin = [ { increase_db = 6.0, reduction_db = -" + "9" * 400 + " } ]",
+     "bad.toml: [default] gain_margin[0] reduction_db: expected a number, got a whole number of "
+     "400 digits"),
+    ("title = 'x'\n[default]\ndisk_margin_alpha = " + "9" * 5000,
+     "bad.toml:3: not valid TOML: a whole number of more than 4300 digits"),
+])
+def test_whole_numbers_beyond_a_double(text, message):
+    with pytest.raises(FlixpyError) as info:
+        parse_requirements(text, "bad.toml")
+    assert str(info.value) == message

@@ -45,6 +45,10 @@ BAD = [
      # tools/fuzz_specs.py: the search reached zero = 0, "internal error: ZeroDivisionError"
      "[[free]] #1: a filter's zero is a frequency (rad/s): the bounds must be positive, got "
      "[-1e+29, 20]"),
+    ("[options]\nspread = 1" + "0" * 400 + "\n",           # "internal error: OverflowError"
+     "[options] spread: expected a finite number, got a whole number of 401 digits"),
+    ("[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-1" + "0" * 400 + ", -0.1]\n",
+     "[[free]] #1: 'bounds' must be two finite numbers [low, high]"),
     ("[options]\nstall = 0\n", "[options] stall: expected a whole number >= 1, got 0"),
     ("[options]\ngrid_points = 99999999999\n",            # tools/fuzz_specs.py: MemoryError
      "[options] grid_points: expected a whole number from 50 to 1000000, got 99999999999"),

@@ -65,7 +65,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import FlixpyError
-from ..tomlfile import parse_toml, read_toml_text
+from ..tomlfile import as_float, parse_toml, read_toml_text, shown
 
 __all__ = ["load_requirements", "parse_requirements", "Requirements", "Check",
            "checks_text", "condition_of", "band", "in_band", "frequency_text",
@@ -427,15 +427,16 @@ def _selector(v, where, source):
     for x in vals:
         if isinstance(x, bool) or not isinstance(x, (str, int)):
             raise FlixpyError(f"{where}: expected a name, a 1-based number or a list of them, "
-                              f"got {x!r}", file=source)
+                              f"got {shown(x)}", file=source)
         out.add(_norm(x))
     return out
 
 
 def _number(v, where, source, positive=False, allow_negative=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
-        raise FlixpyError(f"{where}: expected a number, got {v!r}", file=source)
-    v = float(v)
+    x = as_float(v)
+    if x is None or math.isnan(x):
+        raise FlixpyError(f"{where}: expected a number, got {shown(v)}", file=source)
+    v = x
     if not allow_negative and v < 0 or positive and v <= 0:
         raise FlixpyError(f"{where}: expected a {'positive' if positive else 'non-negative'} "
                           f"number, got {v:g}", file=source)
@@ -484,7 +485,7 @@ def _item(kind, x, where, source) -> dict:
             bad = [m for m in vals if not isinstance(m, str) or m.lower() not in MODE_CLASSES]
             if bad or not vals:
                 raise FlixpyError(f"{where}: modes must be a list of "
-                                  + ", ".join(MODE_CLASSES) + f"; got {v!r}", file=source)
+                                  + ", ".join(MODE_CLASSES) + f"; got {shown(v)}", file=source)
             out[k] = [m.lower() for m in vals]
         else:
             out[k] = _number(v, f"{where} {k}", source)

@@ -37,6 +37,7 @@ from .. import datasets as ds
 from ..errors import FlixpyError, did_you_mean
 from ..fortran import NUMBER, to_float
 from ..inp import InputFile, normalize_title, read_text
+from ..tomlfile import as_float
 from ..parameters import WIRING, Parameter, coefficient, wiring_gains, wiring_label
 from . import filters
 
@@ -377,8 +378,7 @@ def declared_bounds(decl: dict, nominal: float, mode: str, where: str) -> tuple[
     key = "bounds" if "bounds" in decl else "factor"
     b = decl[key]
     if (not isinstance(b, list) or len(b) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                       for v in b)):
+            or not all(as_float(v) is not None and math.isfinite(as_float(v)) for v in b)):
         raise FlixpyError(f"{where}: '{key}' must be two finite numbers [low, high]")
     lo, hi = float(b[0]), float(b[1])
     if not lo < hi:

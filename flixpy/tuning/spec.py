@@ -61,7 +61,7 @@ from pathlib import Path
 
 from ..errors import FlixpyError
 from ..limits import MAX_FREQUENCIES
-from ..tomlfile import parse_toml, read_toml_text
+from ..tomlfile import as_float, parse_toml, read_toml_text, shown
 
 __all__ = ["TuneSpec", "Options", "Goal", "load_tune", "parse_tune", "METHODS",
            "matches_condition"]
@@ -153,9 +153,10 @@ def load_tune(path) -> TuneSpec:
 
 
 def _number(v, where, source, lo=None, positive=False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise FlixpyError(f"{where}: expected a finite number, got {v!r}", file=source)
-    v = float(v)
+    x = as_float(v)
+    if x is None or not math.isfinite(x):
+        raise FlixpyError(f"{where}: expected a finite number, got {shown(v)}", file=source)
+    v = x
     if positive and v <= 0 or lo is not None and v < lo:
         raise FlixpyError(f"{where}: expected a {'positive' if positive else f'>= {lo:g}'} number, "
                           f"got {v:g}", file=source)
@@ -165,7 +166,7 @@ def _number(v, where, source, lo=None, positive=False) -> float:
 def _int(v, where, source, lo=1, hi=None) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < lo or hi is not None and v > hi:
         want = f">= {lo}" if hi is None else f"from {lo} to {hi}"
-        raise FlixpyError(f"{where}: expected a whole number {want}, got {v!r}", file=source)
+        raise FlixpyError(f"{where}: expected a whole number {want}, got {shown(v)}", file=source)
     return v
 
 
@@ -265,7 +266,7 @@ def _options(o, source) -> Options:
         w = f"[options] {k}"
         if k == "method":
             if v not in METHODS:
-                raise FlixpyError(f"{w}: expected one of {', '.join(METHODS)}, got {v!r}", file=source)
+                raise FlixpyError(f"{w}: expected one of {', '.join(METHODS)}, got {shown(v)}", file=source)
             opt.method = v
         elif k in _INT_RANGES:
             setattr(opt, k, _int(v, w, source, *_INT_RANGES[k]))
@@ -301,7 +302,7 @@ def _goal(g, where, source) -> Goal:
         raise FlixpyError(f"{where} system: expected a system title or its start", file=source)
     if g["measure"] not in MEASURES:
         raise FlixpyError(f"{where} measure: expected one of {', '.join(MEASURES)}, got "
-                          f"{g['measure']!r}", file=source)
+                          f"{shown(g['measure'])}", file=source)
     goal = Goal(system=g["system"], output=_signal(g["output"], f"{where} output", source),
                 measure=g["measure"], t_end=_number(g["t_end"], f"{where} t_end", source, positive=True),
                 where=where)
