@@ -55,7 +55,7 @@ import scipy.linalg
 
 from .errors import FlixpyError
 
-__all__ = ["spectrum", "Spectrum", "TOL_FACTOR", "STATE_CLASSES", "state_class"]
+__all__ = ["spectrum", "Spectrum", "TOL_FACTOR", "STATE_CLASSES", "state_class", "balance"]
 
 _EPS = np.finfo(float).eps
 #: Multiple of ``kappa_i eps |Ab|_F`` taken as the uncertainty of eigenvalue i.
@@ -217,6 +217,19 @@ def _eig(Ab):
     return lam, yl, xr, kappa
 
 
+def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(T^-1 A T, T)``: the exact similarity of LAPACK dgebal (a permutation and
+    powers-of-two scaling), ``scipy.linalg.matrix_balance(A, permute=True, scale=True)``.
+
+    scipy casts dgebal's whole scale/permutation array to int to read the
+    permutation; a scale factor beyond 2**63 (a model whose entries span 1e-24
+    to 1e26: a dispersed flex damping of 1e25) makes that cast warn "invalid
+    value encountered in cast", about entries it does not use.  Silenced here.
+    """
+    with np.errstate(invalid="ignore"):
+        return scipy.linalg.matrix_balance(A, permute=True, scale=True, separate=False)
+
+
 def spectrum(A, vectors: bool = True) -> Spectrum:
     """Classify the eigenvalues of ``A`` (see the module docstring).
 
@@ -247,7 +260,7 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
                         np.zeros((0, 0), complex), np.zeros((0, 0), complex))
     if not np.all(np.isfinite(A)):
         raise FlixpyError("the state matrix holds NaN or infinite entries")
-    Ab, T = scipy.linalg.matrix_balance(A, permute=True, scale=True, separate=False)
+    Ab, T = balance(A)
     norm = float(np.linalg.norm(Ab, "fro"))
     lam, yl, xr, kappa = _eig(Ab)
     if np.any(kappa * _EPS > KAPPA_EPS_MAX) and norm > 0:

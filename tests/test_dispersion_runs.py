@@ -142,3 +142,34 @@ flight vehicle  slosh LOX mass       : uniform -12400 -12000
             assert res.error[3 * k] == "" and np.isfinite(res.margin("pm_deg")[rows]).all()
     text = summary_text(res)
     assert f"failed: {bad.sum()} cases" in text and "must be positive" in text
+
+
+def test_a_hostile_draw_fails_its_case_with_a_message(tmp_path):
+    """tools/fuzz_specs.py: a flex damping of 1e25 ('normal sigma 1e29%') made scipy's
+    balancing warn "invalid value encountered in cast" on stderr, then the case failed with
+    "ValueError: zero-size array to reduction operation minimum" (every grid point lay within
+    the uncertainty of an imaginary-axis eigenvalue).  Now the case fails with a message, and
+    nothing is printed."""
+    import warnings
+
+    from flixpy.dispersion.engine import evaluate
+
+    (tmp_path / "wide.Inp").write_text(f"""DISPERSION ANALYSIS ........
+Wide Damping
+Input File          : {T82}
+System to Analyse   : Open-Loop System at T=82 sec
+Number of Cases     : 1
+Base Seed           : 1
+Frequency Points    : 200
+modal data      mode 2 damping       : uniform 1.0e25 1.0000001e25
+""")
+    j = load_job(tmp_path / "wide.Inp")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = evaluate(j, 0)
+    assert res.error == (
+        "'L = -G of Open-Loop System at T=82 sec: loop 1 (Roll TVC Demand from Flight Control) "
+        "open, loops 2, 3 closed with u = +y': every frequency of the grid (0.001..1000 rad/s) "
+        "lies within the uncertainty of an open-loop eigenvalue on the imaginary axis: the "
+        "model's entries span too wide a range for its margins")
+    assert np.isnan(res.margins).all()

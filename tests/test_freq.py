@@ -294,3 +294,27 @@ def test_check_catches_small_errors(monkeypatch):
     monkeypatch.setattr(FrequencyEvaluator, "_evaluate", broken)
     _, info = freq_response(A, B, C, D, w, return_info=True)
     assert info.fallback and info.method == "schur"
+
+
+def test_balancing_a_matrix_of_wide_range_says_nothing():
+    # scipy casts dgebal's scale factors to int to read the permutation, and warns "invalid
+    # value encountered in cast" when one is beyond 2**63 (a dispersed damping of 1e25 did it
+    # on stderr, tools/fuzz_specs.py); flixpy.spectrum.balance is silent and exact
+    import warnings
+
+    from flixpy.spectrum import balance
+
+    A = np.array([[-1.0, 1e40, 0.0], [1e-40, -2.0, 0.0], [0.0, 0.0, -3.0]])
+    with pytest.warns(RuntimeWarning, match="invalid value encountered in cast"):
+        scipy.linalg.matrix_balance(A, permute=True, scale=True, separate=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Ab, T = balance(A)
+        G = FrequencyEvaluator(A, np.ones((3, 1)), np.ones((1, 3)), np.zeros((1, 1)))(np.array([1.0]))
+    d = np.diag(T)
+    assert np.array_equal(T, np.diag(d)) and np.all(np.log2(d) == np.round(np.log2(d)))  # powers of 2
+    assert np.array_equal(Ab, A * d[None, :] / d[:, None])                       # T^-1 A T, exactly
+    # C (jI - A)^-1 B by a dense solve
+    ref = np.ones(3) @ np.linalg.solve(1j * np.eye(3) - A, np.ones(3))
+    assert G[0, 0, 0] == pytest.approx(ref, rel=1e-9)
+    assert FrequencyEvaluator(A, np.ones((3, 1)), np.ones((1, 3)), np.zeros((1, 1)))([]).shape == (0, 1, 1)

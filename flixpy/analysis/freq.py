@@ -60,6 +60,7 @@ from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
 from ..errors import FlixpyError
+from ..spectrum import balance
 
 __all__ = ["default_grid", "freq_response", "system_freq_response",
            "FrequencyEvaluator", "FreqInfo", "SPLIT_BOUND", "CHECK_TOL", "one_blas_thread"]
@@ -268,7 +269,7 @@ class FrequencyEvaluator:
             self.poles = np.zeros(0, complex)
             return
         # exact similarity: permutation and powers-of-two scaling (LAPACK dgebal)
-        Ab, Tb = scipy.linalg.matrix_balance(A, permute=True, scale=True)
+        Ab, Tb = balance(A)
         Tinv = Tb.T.copy()
         nz = Tinv != 0.0
         Tinv[nz] = 1.0 / Tinv[nz]
@@ -567,7 +568,7 @@ class FrequencyEvaluator:
     def _response(self, omega, check):
         w = _check_omega(omega)
         N = w.size
-        if self.n == 0:
+        if self.n == 0 or N == 0:
             return np.broadcast_to(self.D.astype(complex), (N, self.p, self.m)).copy()
         self._check_poles(w)
         G = self._evaluate(w)

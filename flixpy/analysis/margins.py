@@ -47,7 +47,7 @@ from ..errors import FlixpyError
 from ..model import System
 from .freq import FrequencyEvaluator, default_grid, one_blas_thread
 from .loops import AXIS_LOOPS, loop_index, loop_transfer
-from ..spectrum import Spectrum, spectrum
+from ..spectrum import Spectrum, balance, spectrum
 
 __all__ = ["margins", "loop_margins", "Margins", "GainCrossover", "PhaseCrossover",
            "Peak", "GainMaximum", "DiskMargin", "PEAK_ZETA"]
@@ -514,7 +514,7 @@ class _Balanced:
         self.n = L.n_states
         self.D = float(L.D[0, 0])
         if self.n:
-            Ab, T = scipy.linalg.matrix_balance(L.A, permute=True, scale=True, separate=False)
+            Ab, T = balance(L.A)
             Tinv = T.T.copy()
             nz = Tinv != 0.0
             Tinv[nz] = 1.0 / Tinv[nz]
@@ -603,6 +603,12 @@ def _margins(L: System, omega) -> Margins:
     grid = _off_poles(grid, ol)
     res.search_min, res.search_max, res.n_points = float(grid[0]), float(grid[-1]), int(grid.size)
     inside = (grid >= lo) & (grid <= hi)
+    if not inside.any():
+        # an imaginary-axis eigenvalue whose real part is uncertain by more than the grid's
+        # span (a dispersed flex damping of 1e25 gives entries from 1e-24 to 1e26)
+        raise FlixpyError(f"every frequency of the grid ({lo:.4g}..{hi:.4g} rad/s) lies within the "
+                          "uncertainty of an open-loop eigenvalue on the imaginary axis: the "
+                          "model's entries span too wide a range for its margins", title=L.title)
     try:
         # the built-in accuracy check judges the given grid; beyond it (a few
         # decades past the fastest pole, |L| tiny) relative accuracy is moot
@@ -786,7 +792,7 @@ def _static(L: System, ol: Spectrum, w_low: float):
     D = float(L.D[0, 0])
     if n == 0:
         return D, 0.0, 0
-    Ab, T = scipy.linalg.matrix_balance(L.A, permute=True, scale=True, separate=False)
+    Ab, T = balance(L.A)
     Tinv = T.T.copy()
     nz = Tinv != 0.0
     Tinv[nz] = 1.0 / Tinv[nz]
