@@ -134,3 +134,16 @@ def test_a_goal_signal_that_does_not_exist_names_the_tune_file(tmp_path, capsys,
                              "--starts", "1")
     assert code == 1
     assert err.strip().splitlines()[-1] == f"flixpy: error: {tune}: {message}"
+
+
+def test_a_missing_requirements_file_names_the_tune_file(tmp_path, capsys):
+    # tools/fuzz_specs.py: "requirements = 'Numer'" gave "DIR/Numer: cannot read the
+    # requirements file: [Errno 2] ...", naming neither the tune file nor its key
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text('requirements = "Numer"\ninputs = ["lead_double_integrator.Inp"]\n'
+                    "[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-10.0, -0.1]\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == (f"flixpy: error: {tune}: requirements: no file 'Numer' "
+                                            f"(looked for {tmp_path / 'Numer'})")

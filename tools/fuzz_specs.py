@@ -215,7 +215,7 @@ def _disp_parameter(rng, data):
 
 def _disp_vertex_many(rng, data):
     """Many parameter lines made vertex lines: 2**m corners."""
-    n = rng.choice((8, 20, 40, 64))
+    n = rng.choice((3, 24, 40, 64))          # 16 cases, or beyond the limit of cases of a run
     count = [0]
 
     def sub(m):
@@ -365,7 +365,10 @@ def _tune_option(rng, data):
     """An [options] value made hostile."""
     key = rng.choice(("method", "starts", "seed", "spread", "max_evaluations", "stall", "softmin",
                       "digits", "grid_points"))
-    new = rng.choice(HOSTILE_TOML).encode()
+    values = HOSTILE_TOML
+    if key in ("max_evaluations", "stall"):       # a search of 2**63 evaluations is long, not wrong
+        values = [v for v in values if not re.fullmatch(r"\d{3,}", v)]
+    new = rng.choice(values).encode()
     m = re.search(rb"(?m)^" + key.encode() + rb"\s*=[^\n]*$", data)
     if m is None:
         k = data.find(b"[options]")
@@ -497,6 +500,8 @@ def classify(code, out: str, err: str, m: Mutant, path: Path, results: Path | No
                 return Outcome("unlocated", msg)
             return Outcome("error", msg)
     if re.match(r"[^:]+:\d+: ", msg):          # another file, at its line (where the mutant sent it)
+        return Outcome("error", msg)
+    if re.match(r"[^:]+\.toml: ", msg):        # another TOML file (a Requirements File), its key named
         return Outcome("error", msg)
     return Outcome("unlocated", msg)
 

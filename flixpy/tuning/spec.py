@@ -213,6 +213,9 @@ def parse_tune(text: str, source: str = "<tune>", base: Path | None = None) -> T
         raise FlixpyError("'requirements' must be the path of a requirements file or a list of "
                           "them", file=source)
     spec.requirements = [base / r for r in reqs]
+    for r, path in zip(reqs, spec.requirements):
+        if not path.is_file():
+            raise FlixpyError(f"requirements: no file '{r}' (looked for {path})", file=source)
     ins = data.get("inputs", [])
     if isinstance(ins, str):
         ins = [ins]
