@@ -38,9 +38,15 @@ def read_toml_text(path, what: str) -> str:
     """
     p = Path(path)
     try:
-        return p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        data = p.read_bytes()
+    except OSError as exc:
         raise FlixpyError(f"cannot read the {what}: {exc}", file=str(p)) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:          # TOML is UTF-8: name the byte and its line
+        bad = data[exc.start:exc.start + 1]
+        raise FlixpyError(f"cannot read the {what}: byte 0x{bad.hex()} is not UTF-8 text (TOML files "
+                          "are UTF-8)", file=str(p), line=data.count(b"\n", 0, exc.start) + 1) from None
 
 
 def parse_toml(text: str, source: str, what: str) -> dict:

@@ -258,3 +258,14 @@ def test_whole_numbers_beyond_a_double(text, message):
     with pytest.raises(FlixpyError) as info:
         parse_requirements(text, "bad.toml")
     assert str(info.value) == message
+
+
+def test_a_file_that_is_not_utf8_names_the_line(tmp_path):
+    from flixpy.analysis.requirements import load_requirements
+
+    p = tmp_path / "r.toml"
+    p.write_bytes(b"title = 'x'\n[default]\ndisk_margin_alpha = 0.4 # caf\xe9\n")
+    with pytest.raises(FlixpyError) as info:
+        load_requirements(p)
+    assert str(info.value) == (f"{p}:3: cannot read the requirements file: byte 0xe9 is not UTF-8 "
+                               "text (TOML files are UTF-8)")
