@@ -49,6 +49,9 @@ BAD = [
      "[options] spread: expected a finite number, got a whole number of 401 digits"),
     ("[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-1" + "0" * 400 + ", -0.1]\n",
      "[[free]] #1: 'bounds' must be two finite numbers [low, high]"),
+    ("[[goal]]\nsystem = 'Lead'\noutput = 1\nmeasure = 'peak'\nt_end = 40.0\ndt = 1e15\nmax = 1.0\n",
+     # tools/fuzz_specs.py: "end time 40 s is shorter than one time step 1e+15 s", no file
+     "[[goal]] #1: dt = 1e+15 s is longer than t_end = 40 s"),
     ("[options]\nstall = 0\n", "[options] stall: expected a whole number >= 1, got 0"),
     ("[options]\ngrid_points = 99999999999\n",            # tools/fuzz_specs.py: MemoryError
      "[options] grid_points: expected a whole number from 50 to 1000000, got 99999999999"),

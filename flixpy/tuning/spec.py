@@ -310,6 +310,9 @@ def _goal(g, where, source) -> Goal:
                 measure=g["measure"], t_end=_number(g["t_end"], f"{where} t_end", source, positive=True),
                 where=where)
     goal.dt = _number(g.get("dt", 0.01), f"{where} dt", source, positive=True)
+    if goal.dt > goal.t_end:
+        raise FlixpyError(f"{where}: dt = {goal.dt:g} s is longer than t_end = {goal.t_end:g} s",
+                          file=source)
     if goal.t_end / goal.dt > 1e6:
         raise FlixpyError(f"{where}: t_end/dt is over a million steps", file=source)
     for key, need in (("steps", ("input", "amplitude", "start")),
