@@ -173,3 +173,43 @@ modal data      mode 2 damping       : uniform 1.0e25 1.0000001e25
         "lies within the uncertainty of an open-loop eigenvalue on the imaginary axis: the "
         "model's entries span too wide a range for its margins")
     assert np.isnan(res.margins).all()
+
+
+def test_a_pool_that_broke_between_results_refuses_a_case_and_loses_none():
+    """A worker lost while the results of its pool are handled (the pool refuses the next
+    submit with BrokenProcessPool before any future reports it) failed the whole run with
+    that error, one time in four in test_a_killed_worker_loses_only_its_cases: the case is
+    submitted again on the new pool, and every case gives one result."""
+    import concurrent.futures as cf
+
+    from flixpy.dispersion.executors import CaseExecutor, run_cases
+
+    class Breaks(CaseExecutor):
+        workers = 1
+
+        def __init__(self):
+            self.submits, self.restarts = 0, 0
+
+        def start(self, fn, job):
+            self.fn, self.job = fn, job
+
+        def submit(self, k):
+            self.submits += 1
+            if self.submits == 5 and not self.restarts:
+                raise cf.process.BrokenProcessPool("a child process terminated abruptly")
+            f = cf.Future()
+            f.set_result(self.fn(self.job, k))
+            return f
+
+        def wait(self, futures, timeout=None):
+            return set(futures)
+
+        def lost(self, exc):
+            return isinstance(exc, cf.process.BrokenProcessPool)
+
+        def restart(self):
+            self.restarts += 1
+
+    ex = Breaks()
+    got = list(run_cases(ex, lambda job, k: k, None, range(12), failed=lambda k, msg: ("failed", k)))
+    assert sorted(got) == list(range(12)) and ex.restarts == 1

@@ -242,11 +242,20 @@ def run_cases(executor: CaseExecutor, fn: Callable, job, cases, *, window: int |
     pending: dict = {}
     attempts: dict[int, int] = {}
     while todo or pending:
+        broken = False
         while todo and len(pending) < window:
             k = todo.popleft()
-            pending[executor.submit(k)] = k
+            try:
+                pending[executor.submit(k)] = k
+            except BaseException as exc:              # noqa: BLE001 - sorted out below
+                if not executor.lost(exc):
+                    raise
+                # a worker was lost since the last results (the pool refuses new cases):
+                # this case did not run; the futures in flight say which were lost
+                todo.appendleft(k)
+                broken = True
+                break
         done = executor.wait(set(pending), timeout=5.0)
-        broken = False
         for fut in done:
             k = pending.pop(fut)
             try:
