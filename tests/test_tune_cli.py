@@ -40,7 +40,23 @@ def test_the_table_and_the_exit_status(capsys):
 BAD = [
     ("inputs = 3\n", "'inputs' must be a list"),
     ("[options]\nmethod = 'simplex'\n", "expected one of cobyqa"),
-    ("[options]\nstarts = 0\n", "whole number >= 1"),
+    ("[options]\nstarts = 0\n", "[options] starts: expected a whole number from 1 to 100, got 0"),
+    ("[[free]]\ndataset = 'Lead-Lag Loop'\nblock = 'Lead-Lag'\nfield = 'zero'\nbounds = [-1e29, 20.0]\n",
+     # tools/fuzz_specs.py: the search reached zero = 0, "internal error: ZeroDivisionError"
+     "[[free]] #1: a filter's zero is a frequency (rad/s): the bounds must be positive, got "
+     "[-1e+29, 20]"),
+    ("[options]\nspread = 1" + "0" * 400 + "\n",           # "internal error: OverflowError"
+     "[options] spread: expected a finite number, got a whole number of 401 digits"),
+    ("[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-1" + "0" * 400 + ", -0.1]\n",
+     "[[free]] #1: 'bounds' must be two finite numbers [low, high]"),
+    ("[[goal]]\nsystem = 'Lead'\noutput = 1\nmeasure = 'peak'\nt_end = 40.0\ndt = 1e15\nmax = 1.0\n",
+     # tools/fuzz_specs.py: "end time 40 s is shorter than one time step 1e+15 s", no file
+     "[[goal]] #1: dt = 1e+15 s is longer than t_end = 40 s"),
+    ("[options]\nstall = 0\n", "[options] stall: expected a whole number >= 1, got 0"),
+    ("[options]\ngrid_points = 99999999999\n",            # tools/fuzz_specs.py: MemoryError
+     "[options] grid_points: expected a whole number from 50 to 1000000, got 99999999999"),
+    ("[options]\ndigits = 9223372036854775807\n",         # --write: "precision too big"
+     "[options] digits: expected a whole number from 2 to 17, got 9223372036854775807"),
     ("[options]\nspread = 2.0\n", "0 < spread <= 1"),
     ("[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'Kx'\nbounds = [-10.0, -0.1]\n", "did you mean 'K'"),
     ("[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 5\nbounds = [-10.0, -0.1]\n", "'gain' must be a label"),
@@ -72,7 +88,8 @@ def test_bad_tune_files_get_one_line(tmp_path, capsys, extra, message):
                              "--starts", "1")
     assert code == 1, (out, err)
     lines = [x for x in err.splitlines() if x.startswith("flixpy:")]
-    assert len(lines) == 1 and lines[0].startswith("flixpy: error: ") and message in lines[0], err
+    assert len(lines) == 1 and lines[0].startswith(f"flixpy: error: {tmp_path / 't.toml'}:") \
+        and message in lines[0], err                          # the tune file named, then the table
     assert "Traceback" not in err and "internal error" not in err
 
 
@@ -81,3 +98,55 @@ def test_usage_errors_exit_2(capsys):
     assert run_cli(capsys, "tune")[0] == 2
     assert run_cli(capsys, "tune", toml, "--method", "simplex")[0] == 2
     assert run_cli(capsys, "tune", toml, "--starts", "0")[0] == 2
+
+
+def test_a_free_parameter_without_field_names_the_tune_file(tmp_path, capsys):
+    # tools/fuzz_specs.py: a [[free]] table's field made a number gave the message without
+    # the file ("[[free]] #1: a filter parameter needs 'field' ...")
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text('inputs = ["lead_double_integrator.Inp"]\nopen_loop = "Lead-Lag Loop"\n'
+                    "[[free]]\ndataset = 'Lead-Lag Loop'\nblock = 1\nfield = -9223372036854775808\n"
+                    "bounds = [1.0, 2.0]\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--max-evaluations", "2",
+                             "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == (
+        f"flixpy: error: {tune}: [[free]] #1: a filter parameter needs 'field' (lowpass2: wn, "
+        "zeta; notch: wn, zeta_num, zeta_den; leadlag: zero, pole; lowpass1: w)")
+
+
+@pytest.mark.parametrize("signals, message", [
+    ("steps = [ { input = 9223372036854775807, amplitude = 1.0, start = 0.0 } ]\noutput = 1",
+     "[[goal]] #1: input 9223372036854775807 does not exist: system 'Lead-Lag Loop on a Double "
+     "Integrator' has inputs 1..1 (input numbers are 1-based)"),
+    ("steps = [ { input = 1, amplitude = 1.0, start = 0.0 } ]\noutput = 0",
+     "[[goal]] #1: output 0 does not exist: system 'Lead-Lag Loop on a Double Integrator' has "
+     "outputs 1..1 (output numbers are 1-based)"),
+])
+def test_a_goal_signal_that_does_not_exist_names_the_tune_file(tmp_path, capsys, signals, message):
+    # tools/fuzz_specs.py: a [[goal]] input of 2**63 - 1 gave "input ... does not exist: ..."
+    # without the tune file or the goal, from the first evaluation of the search
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text('inputs = ["lead_double_integrator.Inp"]\nopen_loop = "Lead-Lag Loop"\n'
+                    "[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-10.0, -0.1]\n"
+                    f"[[goal]]\nsystem = 'Lead-Lag Loop'\nt_end = 1.0\n{signals}\nmeasure = 'peak'\n"
+                    "max = 1.0\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--max-evaluations", "2",
+                             "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == f"flixpy: error: {tune}: {message}"
+
+
+def test_a_missing_requirements_file_names_the_tune_file(tmp_path, capsys):
+    # tools/fuzz_specs.py: "requirements = 'Numer'" gave "DIR/Numer: cannot read the
+    # requirements file: [Errno 2] ...", naming neither the tune file nor its key
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text('requirements = "Numer"\ninputs = ["lead_double_integrator.Inp"]\n'
+                    "[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-10.0, -0.1]\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == (f"flixpy: error: {tune}: requirements: no file 'Numer' "
+                                            f"(looked for {tmp_path / 'Numer'})")

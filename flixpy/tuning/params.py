@@ -37,6 +37,7 @@ from .. import datasets as ds
 from ..errors import FlixpyError, did_you_mean
 from ..fortran import NUMBER, to_float
 from ..inp import InputFile, normalize_title, read_text
+from ..tomlfile import as_float
 from ..parameters import WIRING, Parameter, coefficient, wiring_gains, wiring_label
 from . import filters
 
@@ -377,8 +378,7 @@ def declared_bounds(decl: dict, nominal: float, mode: str, where: str) -> tuple[
     key = "bounds" if "bounds" in decl else "factor"
     b = decl[key]
     if (not isinstance(b, list) or len(b) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                       for v in b)):
+            or not all(as_float(v) is not None and math.isfinite(as_float(v)) for v in b)):
         raise FlixpyError(f"{where}: '{key}' must be two finite numbers [low, high]")
     lo, hi = float(b[0]), float(b[1])
     if not lo < hi:
@@ -470,6 +470,11 @@ def resolve(decl: dict, inp: InputFile, where: str = "free parameter") -> FreePa
     nominals = [t.read(d) for t in targets]
     nominal = nominals[0] if mode == "value" else 1.0
     lo, hi = declared_bounds(decl, nominal, mode, where)
+    if kind == "block" and fld in filters.FREQUENCIES and not lo > 0:
+        # the filter forms are read only with positive frequencies, and a lead-lag's zero
+        # divides: a search that reached 0 failed mid-way (ZeroDivisionError)
+        raise FlixpyError(f"{where}: a filter's {fld} is a frequency (rad/s): the bounds must be "
+                          f"positive, got [{lo:g}, {hi:g}]")
     scale = decl.get("scale")
     if scale not in (None, "log", "linear"):
         raise FlixpyError(f"{where}: 'scale' must be \"log\" or \"linear\"")

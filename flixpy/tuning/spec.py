@@ -60,7 +60,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import FlixpyError
-from ..tomlfile import parse_toml, read_toml_text
+from ..limits import MAX_FREQUENCIES
+from ..tomlfile import as_float, parse_toml, read_toml_text, shown
 
 __all__ = ["TuneSpec", "Options", "Goal", "load_tune", "parse_tune", "METHODS",
            "matches_condition"]
@@ -115,6 +116,7 @@ class Goal:
     step_time: float = 0.0
     conditions: list | None = None
     name: str = ""
+    where: str = ""                                 # "[[goal]] #n", for messages
 
 
 @dataclass
@@ -151,19 +153,27 @@ def load_tune(path) -> TuneSpec:
 
 
 def _number(v, where, source, lo=None, positive=False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise FlixpyError(f"{where}: expected a finite number, got {v!r}", file=source)
-    v = float(v)
+    x = as_float(v)
+    if x is None or not math.isfinite(x):
+        raise FlixpyError(f"{where}: expected a finite number, got {shown(v)}", file=source)
+    v = x
     if positive and v <= 0 or lo is not None and v < lo:
         raise FlixpyError(f"{where}: expected a {'positive' if positive else f'>= {lo:g}'} number, "
                           f"got {v:g}", file=source)
     return v
 
 
-def _int(v, where, source, lo=1) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise FlixpyError(f"{where}: expected a whole number >= {lo}, got {v!r}", file=source)
+def _int(v, where, source, lo=1, hi=None) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo or hi is not None and v > hi:
+        want = f">= {lo}" if hi is None else f"from {lo} to {hi}"
+        raise FlixpyError(f"{where}: expected a whole number {want}, got {shown(v)}", file=source)
     return v
+
+
+#: [options] key -> (lowest, highest) whole number: the starts as --starts allows, the digits
+#: a double has, the grid a search can hold (flixpy.limits.MAX_FREQUENCIES).
+_INT_RANGES = {"starts": (1, 100), "max_evaluations": (1, None), "digits": (2, 17),
+               "grid_points": (50, MAX_FREQUENCIES), "stall": (1, None)}
 
 
 def _selector(v, where, source):
@@ -203,6 +213,9 @@ def parse_tune(text: str, source: str = "<tune>", base: Path | None = None) -> T
         raise FlixpyError("'requirements' must be the path of a requirements file or a list of "
                           "them", file=source)
     spec.requirements = [base / r for r in reqs]
+    for r, path in zip(reqs, spec.requirements):
+        if not path.is_file():
+            raise FlixpyError(f"requirements: no file '{r}' (looked for {path})", file=source)
     ins = data.get("inputs", [])
     if isinstance(ins, str):
         ins = [ins]
@@ -256,10 +269,10 @@ def _options(o, source) -> Options:
         w = f"[options] {k}"
         if k == "method":
             if v not in METHODS:
-                raise FlixpyError(f"{w}: expected one of {', '.join(METHODS)}, got {v!r}", file=source)
+                raise FlixpyError(f"{w}: expected one of {', '.join(METHODS)}, got {shown(v)}", file=source)
             opt.method = v
-        elif k in ("starts", "max_evaluations", "digits", "grid_points", "stall"):
-            setattr(opt, k, _int(v, w, source, lo={"grid_points": 50, "digits": 2}.get(k, 1)))
+        elif k in _INT_RANGES:
+            setattr(opt, k, _int(v, w, source, *_INT_RANGES[k]))
         elif k == "seed":
             opt.seed = _int(v, w, source, lo=0)
         elif k == "spread":
@@ -292,10 +305,14 @@ def _goal(g, where, source) -> Goal:
         raise FlixpyError(f"{where} system: expected a system title or its start", file=source)
     if g["measure"] not in MEASURES:
         raise FlixpyError(f"{where} measure: expected one of {', '.join(MEASURES)}, got "
-                          f"{g['measure']!r}", file=source)
+                          f"{shown(g['measure'])}", file=source)
     goal = Goal(system=g["system"], output=_signal(g["output"], f"{where} output", source),
-                measure=g["measure"], t_end=_number(g["t_end"], f"{where} t_end", source, positive=True))
+                measure=g["measure"], t_end=_number(g["t_end"], f"{where} t_end", source, positive=True),
+                where=where)
     goal.dt = _number(g.get("dt", 0.01), f"{where} dt", source, positive=True)
+    if goal.dt > goal.t_end:
+        raise FlixpyError(f"{where}: dt = {goal.dt:g} s is longer than t_end = {goal.t_end:g} s",
+                          file=source)
     if goal.t_end / goal.dt > 1e6:
         raise FlixpyError(f"{where}: t_end/dt is over a million steps", file=source)
     for key, need in (("steps", ("input", "amplitude", "start")),
