@@ -255,3 +255,29 @@ def test_a_pool_that_broke_between_results_refuses_a_case_and_loses_none():
     ex = Breaks()
     got = list(run_cases(ex, lambda job, k: k, None, range(12), failed=lambda k, msg: ("failed", k)))
     assert sorted(got) == list(range(12)) and ex.restarts == 1
+
+
+def test_the_workers_print_no_floating_point_notes(tmp_path):
+    """tools/fuzz_specs.py (seed 5, #897): 'Cz_alf : vertex +-1e30' made numpy print
+    "RuntimeWarning: overflow encountered in dot" from the spawned workers, which do not
+    inherit the CLI's warning policy; the cases fail with their message and stderr stays
+    clean (the worker's initializer applies the same policy)."""
+    import subprocess
+    import sys
+
+    (tmp_path / "huge.Inp").write_text(f"""DISPERSION ANALYSIS ........
+Huge Lift Slope
+Input File          : {T82.parents[1] / 'T108/Space_Plane_T108.Inp'}
+System to Analyse   : Open-Loop System at T=108 sec
+Number of Cases     : 1
+Base Seed           : 1
+Frequency Points    : 200
+flight vehicle  Cz_alf               : vertex +-1e30
+""")
+    env = {k: v for k, v in os.environ.items() if k != "FLIXPY_DEBUG"}
+    r = subprocess.run([sys.executable, "-m", "flixpy", "dispersions", str(tmp_path / "huge.Inp"),
+                        "--workers", "1", "--no-plots", "-q", "-o", str(tmp_path / "r.h5")],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr              # no requirements file: nothing to fail
+    assert "Warning" not in r.stderr and r.stderr.strip() == "", r.stderr
+    assert "2 failed to build or analyse" in r.stdout, r.stdout

@@ -96,9 +96,18 @@ _JOB = None
 
 
 def _install(fn, job):
+    """A local worker's initializer.  Its process is ours: numpy's
+    floating-point notes (an overflow in an intermediate product of an extreme
+    draw) stay out of the user's terminal, as the CLI keeps them out of its own
+    process (``FLIXPY_DEBUG=1`` shows them); what reaches a result is checked
+    finite, and a case that cannot be analysed fails with its message."""
     global _FN, _JOB
+    import warnings
+
     from .engine import pin_threads, warm_up
 
+    if not os.environ.get("FLIXPY_DEBUG"):
+        warnings.simplefilter("ignore", RuntimeWarning)
     pin_threads()
     warm_up()
     _FN, _JOB = fn, job
@@ -163,11 +172,19 @@ def _dask():
 
 
 def _run_on_dask(fn, job, k):
+    """A case on a Dask worker: the worker's process is not ours, so the
+    floating-point notes are silenced for this case only (``np.errstate`` is
+    per thread)."""
+    import numpy as np
+
     from .engine import pin_threads, warm_up
 
     pin_threads()
     warm_up()
-    return fn(job, k)
+    if os.environ.get("FLIXPY_DEBUG"):
+        return fn(job, k)
+    with np.errstate(all="ignore"):
+        return fn(job, k)
 
 
 class DaskExecutor(CaseExecutor):
