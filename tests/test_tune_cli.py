@@ -150,3 +150,29 @@ def test_a_missing_requirements_file_names_the_tune_file(tmp_path, capsys):
     assert code == 1
     assert err.strip().splitlines()[-1] == (f"flixpy: error: {tune}: requirements: no file 'Numer' "
                                             f"(looked for {tmp_path / 'Numer'})")
+
+
+@pytest.mark.parametrize("open_loop, goal_system, message", [
+    ("Lead-Lag Sy" + "-" * 9000 + "stem", "Lead-Lag Loop",
+     "open_loop: no open-loop system titled 'Lead-Lag Sy" + "-" * 45 + "... (or starting so) "
+     "in lead_double_integrator.Inp (known: Lead-Lag Loop on a Double Integrator)"),
+    ("Lead-Lag Loop", "Lead-Lag Lopp",
+     "[[goal]] #1: system: no system titled 'Lead-Lag Lopp' (or starting so) in "
+     "lead_double_integrator.Inp (known: Lead-Lag Loop on a Double Integrator)"),
+])
+def test_a_system_title_that_is_not_there_names_the_tune_file_and_key(tmp_path, capsys, open_loop,
+                                                                     goal_system, message):
+    # tools/fuzz_specs.py (seed 5, #1496): 9000 '-' inserted into open_loop gave
+    # "Space_Plane_T108.Inp: no open-loop system titled '<all 9000>' ... in this file",
+    # naming neither the tune file nor its key
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text(f'inputs = ["lead_double_integrator.Inp"]\nopen_loop = "{open_loop}"\n'
+                    "[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\nbounds = [-10.0, -0.1]\n"
+                    f"[[goal]]\nsystem = '{goal_system}'\nt_end = 1.0\n"
+                    "steps = [ { input = 1, amplitude = 1.0, start = 0.0 } ]\noutput = 1\n"
+                    "measure = 'peak'\nmax = 1.0\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--max-evaluations", "2",
+                             "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == f"flixpy: error: {tune}: {message}"

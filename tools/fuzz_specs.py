@@ -18,7 +18,9 @@ that its relative paths mean what they mean there:
   dispersions --require`` and ``flixpy report --require`` (the T82 folder);
 - ``tune``: ``tune.toml`` with ``[options] starts = 1, max_evaluations = 3``
   (so that a mutant runs in seconds while the file's options stay live), run
-  as ``flixpy tune FILE Analysis_Models/T82/...Inp -j 1 -q`` (or T108).
+  as ``flixpy tune FILE Analysis_Models/T82/...Inp -j 1 -q`` (or T108), with
+  ``--max-evaluations 3 --starts 1`` added when a mutation removed those keys
+  (the full search takes a minute and is no finding).
 
 The mutations are those of ``tools/fuzz_inputs.py`` (line, token and byte
 level) and value-level ones for each kind (:data:`VALUE_OPS`): hostile
@@ -451,7 +453,14 @@ def argv_of(m: Mutant, path: Path, ex: Path, tmp: Path) -> list[str]:
         return ["dispersions", str(path)] + fast
     if m.kind == "tune":
         inp = ex / "Analysis_Models" / m.condition / f"Space_Plane_{m.condition}.Inp"
-        return ["tune", str(path), str(inp), "-j", "1", "-q"]
+        argv = ["tune", str(path), str(inp), "-j", "1", "-q"]
+        if not re.search(rb"(?m)^\[options\][^\[]*^max_evaluations = 3\b", m.data) or \
+                not re.search(rb"(?m)^starts = 1\b", m.data):
+            # a mutation removed the table or the keys that keep the search short: the full
+            # search (2 starts x 450 evaluations, a minute) is no finding; the command
+            # line's limits keep it short
+            argv += ["--max-evaluations", "3", "--starts", "1"]
+        return argv
     if m.command == "margins":
         return ["margins", str(ex / "Analysis_Models/T82/Space_Plane_T82.h5"), "Open-Loop System at T=82 sec",
                 "--grid", "200", "--require", str(path)]

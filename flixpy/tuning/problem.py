@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import FlixpyError, did_you_mean
 from ..inp import InputFile, normalize_title, parse_file, parse_text
 from ..runner import Rebuilder
+from ..tomlfile import shown
 from . import goals as G
 from .lqr import resolve_design, weight_target
 from .params import FreeParameter, WiringGain, declared_bounds, replacements, resolve, source_lines
@@ -65,9 +66,11 @@ class Evaluation:
         return min(self.slacks, key=lambda s: s.slack) if self.slacks else None
 
 
-def find_title(inp: InputFile, given: str, what: str, steps=None) -> str:
+def find_title(inp: InputFile, given: str, what: str, steps=None, *, key: str = "",
+               source=None) -> str:
     """The title of the dataset (a step of the file) that is ``given`` or
-    starts with it -- exactly one."""
+    starts with it -- exactly one.  An error names ``source`` (the tune
+    file) and its ``key`` when given, the input file otherwise."""
     pool = steps if steps is not None else [d for d in inp.datasets if not d.NOT_RUNNABLE]
     t = normalize_title(given)
     exact = [d.title for d in pool if d.title == t]
@@ -76,12 +79,14 @@ def find_title(inp: InputFile, given: str, what: str, steps=None) -> str:
     hits = sorted({d.title for d in pool if d.title.lower().startswith(t.lower())})
     if len(hits) == 1:
         return hits[0]
+    head = f"{key}: " if key else ""
+    where = dict(file=str(source)) if source is not None else dict(file=inp.name)
     if hits:
-        raise FlixpyError(f"'{given}' starts {len(hits)} titles ({', '.join(hits)}): give the {what}'s "
-                          "title", file=inp.name)
-    raise FlixpyError(f"no {what} titled '{given}' (or starting so) in this file"
+        raise FlixpyError(f"{head}{shown(given, 60)} starts {len(hits)} titles of {inp.name} "
+                          f"({', '.join(hits)}): give the {what}'s title", **where)
+    raise FlixpyError(f"{head}no {what} titled {shown(given, 60)} (or starting so) in {inp.name}"
                       + did_you_mean(given, [d.title for d in pool], none="it has no steps"),
-                      file=inp.name)
+                      **where)
 
 
 def _check_signals(g, sysm, source) -> None:
@@ -135,7 +140,8 @@ class Condition:
             requirements = []
         self.requirements = list(requirements) if isinstance(requirements, (list, tuple)) else [requirements]
         steps = [d for d in self.inp.datasets if not d.NOT_RUNNABLE and not d.EXPORTS]
-        self.open_loop = find_title(self.inp, spec.open_loop, "open-loop system", steps)
+        self.open_loop = find_title(self.inp, spec.open_loop, "open-loop system", steps,
+                                    key="open_loop", source=spec.source)
         self.condition = condition_of(self.open_loop)
         self.name = self.path.stem
         here = lambda d: matches_condition(d.get("conditions"), self.condition, self.name)  # noqa: E731
@@ -153,7 +159,9 @@ class Condition:
                                       f"{linked[t.place]} ([[lqr]]); free its weights instead",
                                       file=spec.source)
         self.goals = [g for g in spec.goals if matches_condition(g.conditions, self.condition, self.name)]
-        self.goal_systems = {g.name: find_title(self.inp, g.system, "system", steps) for g in self.goals}
+        self.goal_systems = {g.name: find_title(self.inp, g.system, "system", steps,
+                                                key=f"{g.where or g.name}: system", source=spec.source)
+                             for g in self.goals}
         order = {d.title: i for i, d in enumerate(steps)}
         last = max([self.open_loop, *self.goal_systems.values()], key=lambda t: order[t])
         self.rb = Rebuilder(self.inp, until=last)
