@@ -22,7 +22,8 @@ from . import datasets as ds
 from .errors import FlixpyError, InputError
 from .limits import MAX_LINE_LENGTH, max_signals
 
-__all__ = ["headers", "InputFile", "RawDataset", "parse_file", "parse_text", "normalize_title"]
+__all__ = ["headers", "InputFile", "RawDataset", "parse_file", "parse_text", "normalize_title",
+           "missing_file"]
 
 
 def headers() -> list[tuple[str, type]]:
@@ -277,6 +278,22 @@ def parse_text(text: str, filename: str = "<input>", path: Path | None = None) -
         except FlixpyError as exc:
             raise exc.located(file=filename, kind=raw.cls.KIND, title=raw.title) from None
     return InputFile(path=path or Path(filename), name=filename, datasets=datasets)
+
+
+def missing_file(path, given: str, key: str) -> str | None:
+    """Why the file an input names under ``key`` (as ``given``, resolved to
+    ``path``) cannot be read -- no such file, a folder, a name the system
+    refuses (too long, ...) -- as the message's text; None for a regular file."""
+    path = Path(path)
+    shown = given if len(given) <= 60 else given[:57] + "..."
+    try:
+        if path.is_file():
+            return None
+        if path.is_dir():
+            return f"{key}: '{shown}' is a folder, not a file"
+    except OSError as exc:                       # e.g. ENAMETOOLONG: is_file does not catch it
+        return f"{key}: cannot use '{shown}': {exc.strerror or exc}"
+    return f"{key}: no file '{shown}' (looked for {path if len(str(path)) <= 200 else '...'})"
 
 
 def parse_file(path, display_name: str | None = None) -> InputFile:

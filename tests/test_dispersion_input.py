@@ -147,6 +147,21 @@ def test_the_input_file_and_system_must_exist(tmp_path):
         load_job(write(tmp_path, "actuator Kact : uniform +-1%\n", head=head))
 
 
+
+def test_an_input_file_name_the_system_refuses(tmp_path):
+    # tools/fuzz_specs.py (seed 6, #528): a 400-digit number in the Input File's name gave
+    # "internal error: OSError: [Errno 36] File name too long" (Path.is_file raises it)
+    long = "Space_Plane_T" + "9" * 400 + ".Inp"
+    with pytest.raises(FlixpyError) as e:
+        load_job(write(tmp_path, "actuator Kact : uniform +-1%\n", inp=long))
+    assert str(e.value) == (
+        f"d.Inp:4: dispersion 'Dispersions at T=82 sec': Input File: cannot use "
+        f"'{long[:57]}...': File name too long")
+    folder = tmp_path / "a_folder.Inp"
+    folder.mkdir()
+    with pytest.raises(FlixpyError, match=r"^d.Inp:4: .*Input File: 'a_folder.Inp' is a folder, not a file$"):
+        load_job(write(tmp_path, "actuator Kact : uniform +-1%\n", inp="a_folder.Inp"))
+
 def test_flixpy_run_does_not_run_it(tmp_path, capsys):
     """A file holding only a dispersion analysis makes nothing: 'flixpy run' writes no
     systems file for it; asked for the dataset by title, it says how the dataset is run."""

@@ -176,3 +176,24 @@ def test_a_system_title_that_is_not_there_names_the_tune_file_and_key(tmp_path, 
                              "--starts", "1")
     assert code == 1
     assert err.strip().splitlines()[-1] == f"flixpy: error: {tune}: {message}"
+
+
+@pytest.mark.parametrize("bounds, message", [
+    ("factor = [-1e308, 2.0]",
+     "[[free]] #1: 'factor' [-1e+308, 2] reaches 1e+308, beyond 1e+30, the largest magnitude of "
+     "a gain or physical value (docs/input_format.md)"),
+    ("bounds = [-10.0, 1.2e201]",
+     "[[free]] #1: 'bounds' [-10, 1.2e+201] reaches 1.2e+201, beyond 1e+30, the largest magnitude "
+     "of a gain or physical value (docs/input_format.md)"),
+])
+def test_bounds_beyond_the_largest_magnitude(tmp_path, capsys, bounds, message):
+    # tools/fuzz_specs.py (seed 6, #110): a factor bound of -1e308 let the search scale its
+    # box to NaN designs: "gain Kn_r = nan: not a finite number", without the tune file
+    shutil.copy(DATA / "lead_double_integrator.Inp", tmp_path)
+    tune = tmp_path / "t.toml"
+    tune.write_text('inputs = ["lead_double_integrator.Inp"]\nopen_loop = "Lead-Lag Loop"\n'
+                    f"[[free]]\ndataset = 'Lead-Lag Loop'\ngain = 'K'\n{bounds}\n")
+    code, out, err = run_cli(capsys, "tune", tune, "--jobs", "1", "--max-evaluations", "2",
+                             "--starts", "1")
+    assert code == 1
+    assert err.strip().splitlines()[-1] == f"flixpy: error: {tune}: {message}"

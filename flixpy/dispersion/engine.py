@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import datasets as ds
 from ..errors import FlixpyError, did_you_mean
-from ..inp import parse_file
+from ..inp import missing_file, parse_file
 from ..parameters import apply, resolve
 from ..runner import Rebuilder
 from .draws import CasePlan, Dispersed
@@ -217,9 +217,9 @@ def load_job(path, *, title: str | None = None, requirements=None, n_cases: int 
     if d.input_file is None or d.system is None:
         raise FlixpyError("expected 'Input File' and 'System to Analyse' lines", line=d.line, **where)
     target = (path.parent / d.input_file.text)
-    if not target.is_file():
-        raise FlixpyError(f"Input File: no file '{d.input_file.text}' (looked for {target})",
-                          line=d.input_file.line, **where)
+    problem = missing_file(target, d.input_file.text, "Input File")
+    if problem:
+        raise FlixpyError(problem, line=d.input_file.line, **where)
     try:
         rb = Rebuilder(target, until=d.system.text)
     except FlixpyError as exc:
@@ -252,9 +252,9 @@ def load_job(path, *, title: str | None = None, requirements=None, n_cases: int 
         req_path = str(requirements)
     elif d.requirements is not None:
         req_path = str(path.parent / d.requirements.text)
-        if not Path(req_path).is_file():
-            raise FlixpyError(f"Requirements File: no file '{d.requirements.text}' "
-                              f"(looked for {req_path})", line=d.requirements.line, **where)
+        problem = missing_file(req_path, d.requirements.text, "Requirements File")
+        if problem:
+            raise FlixpyError(problem, line=d.requirements.line, **where)
     if req_path is not None:
         req = _load_requirements(req_path)
     nf = n_frequencies if n_frequencies is not None else d.n_frequencies

@@ -37,6 +37,7 @@ from .. import datasets as ds
 from ..errors import FlixpyError, did_you_mean
 from ..fortran import NUMBER, to_float
 from ..inp import InputFile, normalize_title, read_text
+from ..limits import MAX_MAGNITUDE
 from ..tomlfile import as_float
 from ..parameters import WIRING, Parameter, coefficient, wiring_gains, wiring_label
 from . import filters
@@ -383,6 +384,12 @@ def declared_bounds(decl: dict, nominal: float, mode: str, where: str) -> tuple[
     lo, hi = float(b[0]), float(b[1])
     if not lo < hi:
         raise FlixpyError(f"{where}: '{key}' needs low < high, got [{lo:g}, {hi:g}]")
+    reach = max(abs(lo), abs(hi)) * (abs(nominal) if key == "factor" and mode != "factor" else 1.0)
+    if reach > MAX_MAGNITUDE:
+        # the search scales its variables by the box: a box of 1e308 gives NaN designs
+        raise FlixpyError(f"{where}: '{key}' [{lo:g}, {hi:g}] reaches {reach:.3g}, beyond "
+                          f"{MAX_MAGNITUDE:g}, the largest magnitude of a gain or physical "
+                          "value (docs/input_format.md)")
     if key == "bounds":
         if mode == "factor":
             raise FlixpyError(f"{where}: a factor on several gains takes 'factor' bounds, not 'bounds'")

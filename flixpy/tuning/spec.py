@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import FlixpyError
+from ..inp import missing_file
 from ..limits import MAX_FREQUENCIES
 from ..tomlfile import as_float, parse_toml, read_toml_text, shown
 
@@ -214,8 +215,9 @@ def parse_tune(text: str, source: str = "<tune>", base: Path | None = None) -> T
                           "them", file=source)
     spec.requirements = [base / r for r in reqs]
     for r, path in zip(reqs, spec.requirements):
-        if not path.is_file():
-            raise FlixpyError(f"requirements: no file '{r}' (looked for {path})", file=source)
+        problem = missing_file(path, r, "requirements")
+        if problem:
+            raise FlixpyError(problem, file=source)
     ins = data.get("inputs", [])
     if isinstance(ins, str):
         ins = [ins]
