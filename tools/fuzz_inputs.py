@@ -571,16 +571,21 @@ def mask(message: str) -> str:
     return re.sub(r"\d+(\.\d+)?(e[+-]?\d+)?", "N", msg)
 
 
-def run_many(seed: int, count: int, jobs: int, timeout: float, progress=None):
-    """Outcomes of mutants 0..count-1 of ``seed``: {index: Outcome}; a worker that
-    dies or stops answering is a ``crash`` or ``hang`` of the mutant it ran."""
+def run_pool(task, args_of, count: int, jobs: int, timeout: float, progress=None, *,
+             initializer=None, maxtasksperchild: int = 100, every: int = 100):
+    """Outcomes of mutants 0..count-1: {index: Outcome}, ``task(args_of(i))`` giving
+    ``(i, Outcome)`` in ``jobs`` forked workers (``initializer``, default
+    :func:`_worker_init`).  A worker that dies is a ``crash`` of the mutant it ran; one
+    that stops answering a ``hang``, and the pool is made again for the rest.  Progress
+    every ``every`` mutants."""
     results: dict[int, Outcome] = {}
     pending = list(range(count))
     ctx = multiprocessing.get_context("fork")
     t0 = time.perf_counter()
     while pending:
-        with ctx.Pool(jobs, initializer=_worker_init, maxtasksperchild=100) as pool:
-            futures = {i: pool.apply_async(_task, ((seed, i, timeout),)) for i in pending}
+        with ctx.Pool(jobs, initializer=initializer or _worker_init,
+                      maxtasksperchild=maxtasksperchild) as pool:
+            futures = {i: pool.apply_async(task, (args_of(i),)) for i in pending}
             stuck = None
             for i in pending:
                 try:
@@ -591,13 +596,18 @@ def run_many(seed: int, count: int, jobs: int, timeout: float, progress=None):
                     break
                 except Exception as exc:       # the worker died (segfault, out of memory)
                     results[i] = Outcome("crash", f"{type(exc).__name__}: {exc}")
-                if progress and len(results) % 100 == 0:
+                if progress and len(results) % every == 0:
                     rate = len(results) / (time.perf_counter() - t0)
-                    progress(f"{len(results)}/{count} mutants, {rate:.1f}/s, "
+                    progress(f"{len(results)}/{count} mutants, {rate:.2f}/s, "
                              f"ETA {(count - len(results)) / rate:.0f} s")
             pool.terminate()
         pending = [i for i in pending if i not in results] if stuck is not None else []
     return results
+
+
+def run_many(seed: int, count: int, jobs: int, timeout: float, progress=None):
+    """Outcomes of mutants 0..count-1 of ``seed``: {index: Outcome} (:func:`run_pool`)."""
+    return run_pool(_task, lambda i: (seed, i, timeout), count, jobs, timeout, progress)
 
 
 def main(argv=None) -> int:

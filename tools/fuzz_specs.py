@@ -586,33 +586,11 @@ def _task(args):
 
 
 def run_many(seed: int, count: int, kinds, jobs: int, timeout: float, ex: Path, progress=None):
-    """Outcomes of mutants 0..count-1: {index: Outcome} (as ``fuzz_inputs.run_many``)."""
+    """Outcomes of mutants 0..count-1: {index: Outcome} (``fuzz_inputs.run_pool``)."""
     global _EX
     _EX = ex
-    results: dict[int, Outcome] = {}
-    pending = list(range(count))
-    ctx = multiprocessing.get_context("fork")
-    t0 = time.perf_counter()
-    while pending:
-        with ctx.Pool(jobs, initializer=_worker_init, maxtasksperchild=50) as pool:
-            futures = {i: pool.apply_async(_task, ((seed, i, kinds, timeout),)) for i in pending}
-            stuck = None
-            for i in pending:
-                try:
-                    _, results[i] = futures[i].get(timeout=timeout * 2 + 60)
-                except multiprocessing.TimeoutError:
-                    stuck = i
-                    results[i] = Outcome("hang", f"worker did not answer in {timeout * 2 + 60:g} s")
-                    break
-                except Exception as exc:       # the worker died
-                    results[i] = Outcome("crash", f"{type(exc).__name__}: {exc}")
-                if progress and len(results) % 50 == 0:
-                    rate = len(results) / (time.perf_counter() - t0)
-                    progress(f"{len(results)}/{count} mutants, {rate:.2f}/s, "
-                             f"ETA {(count - len(results)) / rate:.0f} s")
-            pool.terminate()
-        pending = [i for i in pending if i not in results] if stuck is not None else []
-    return results
+    return fi.run_pool(_task, lambda i: (seed, i, kinds, timeout), count, jobs, timeout, progress,
+                       initializer=_worker_init, maxtasksperchild=50, every=50)
 
 
 def main(argv=None) -> int:
