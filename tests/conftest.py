@@ -39,6 +39,17 @@ T20_SEED = PINNED / "Design_T20.Inp"
 T82_SEED = PINNED / "Space_Plane_T82.Inp"
 
 
+@pytest.fixture(scope="session")
+def example_run(tmp_path_factory):
+    """The whole example run once (every .Inp of a copy, tests/reference_outputs.py) for
+    the tests that read its systems files; they write their own outputs elsewhere."""
+    from reference_outputs import run_example
+
+    root = tmp_path_factory.mktemp("example_run")
+    run_example(root)
+    return root
+
+
 @pytest.fixture
 def t20_copy(tmp_path):
     """A scratch copy of the T20 design input with its weights in the systems

@@ -14,24 +14,21 @@ import flixpy
 from cli_helper import run_cli
 from flixpy.analysis.report import ReportOptions, simulation_length, _output_panels
 from flixpy.analysis.sim import settling_bound, simulate, step, time_grid
-from reference_outputs import run_example
 
 TIMES = (0, 20, 56, 82, 108, 160, 300)
 
 
 @pytest.fixture(scope="module")
-def example(tmp_path_factory):
-    root = tmp_path_factory.mktemp("example")
-    run_example(root)
-    return root
+def example(example_run):
+    return example_run
 
 
 @pytest.fixture(scope="module")
-def page(example):
+def page(example, tmp_path_factory):
     """The report at the default grid (44 000 frequencies), in processes."""
     from flixpy.cli import main
 
-    out = example / "report.html"
+    out = tmp_path_factory.mktemp("report") / "report.html"
     with pytest.raises(SystemExit) as info:
         main(["report", str(example), "--out", str(out)])
     assert info.value.code in (0, None)

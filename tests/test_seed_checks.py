@@ -20,16 +20,14 @@ from flixpy.analysis.sweep import slosh_damping_boundary
 from flixpy.inp import parse_file
 from flixpy import datasets as ds
 
-from reference_outputs import closed_loop_response, run_example
+from reference_outputs import closed_loop_response
 
 CONDITIONS = (0, 20, 56, 82, 108, 160, 300)
 
 
 @pytest.fixture(scope="module")
-def example(tmp_path_factory):
-    root = tmp_path_factory.mktemp("example")
-    run_example(root)
-    return root
+def example(example_run):
+    return example_run
 
 
 def sf(root, t):

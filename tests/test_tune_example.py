@@ -15,16 +15,13 @@ from flixpy.analysis.margins import loop_margins
 from flixpy.analysis.requirements import load_requirements
 from flixpy.tuning.goals import BARRIER, cost, margin_slacks, softmin
 
-from reference_outputs import run_example
 
 CONDITIONS = (0, 20, 56, 82, 108, 160, 300)
 
 
 @pytest.fixture(scope="module")
-def example(tmp_path_factory):
-    root = tmp_path_factory.mktemp("example")
-    run_example(root)
-    return root
+def example(example_run):
+    return example_run
 
 
 @pytest.mark.parametrize("requirements", ["requirements.toml", "requirements_classical.toml"])
