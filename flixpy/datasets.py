@@ -505,12 +505,14 @@ class MixingLogic(Dataset, kind="mixing logic", header="MIXING LOGIC MATRIX DATA
 @dataclass
 class MatlabConversion(Dataset, kind="Matlab conversion", header="CONVERT TO MATLAB FORMAT",
                        grammar="matlab_conversion", batch_keywords=("To Matlab Format",), exports=True):
-    """CONVERT TO MATLAB FORMAT.  ``what`` is ``"System"`` or ``"Matrix"``."""
+    """CONVERT TO MATLAB FORMAT.  ``what`` is ``"System"`` or ``"Matrix"``;
+    ``filename_line`` is the line of ``filename`` (0: not read from a file)."""
 
     what: str = "System"
     matrix_name: str = ""
     filename: str = ""
     what_line: int = 0
+    filename_line: int = 0
 
 
 # ------------------------------------------------------------------ dispersion

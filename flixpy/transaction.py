@@ -45,7 +45,7 @@ from .errors import FlixpyError
 
 __all__ = ["Transaction", "FileLock", "recover", "remove_stale_temps", "write_file",
            "os_error", "check_regular_file", "check_folder", "check_target", "journal_path",
-           "lock_path"]
+           "lock_path", "check_output_name", "check_inside"]
 
 _CHUNK = 1 << 20
 _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.flixpy-(?P<pid>[0-9]+)-[0-9a-f]{8}\.tmp$")
@@ -130,6 +130,43 @@ def check_folder(folder, hint: str = "") -> None:
         except OSError:
             pass
         raise os_error(OSError(code, os.strerror(code)), folder / "x", hint)
+
+
+# ---------------------------------------------------------------------------
+# output names an input file gives
+
+_DRIVE = re.compile(r"^[A-Za-z]:")
+
+
+def check_output_name(name: str, what: str) -> str:
+    """``name`` if, as a file name an input file gives for an output, it stays
+    inside the output folder: not absolute (``/x.m``, ``\\x.m``, ``C:x.m``)
+    and without ``..``; else a :class:`FlixpyError` (an untrusted input must
+    not overwrite a user's ``startup.m``).  :func:`check_inside` checks the
+    name against the folder once it is known (symbolic links)."""
+    shown = name if len(name) <= 200 else name[:197] + "..."
+    if os.path.isabs(name) or name.startswith(("/", "\\")) or _DRIVE.match(name):
+        raise FlixpyError(f"{what} '{shown}' is an absolute path: expected a file name "
+                          "relative to the output folder")
+    if ".." in name:
+        raise FlixpyError(f"{what} '{shown}' contains '..': expected a file name inside "
+                          "the output folder")
+    return name
+
+
+def check_inside(target, folder, given: str, what: str) -> Path:
+    """``target`` (``folder`` / ``given``) if it resolves inside ``folder``
+    after symbolic links (of its folders and of the file itself), else a
+    :class:`FlixpyError`; ``given`` is also checked by :func:`check_output_name`."""
+    check_output_name(given, what)
+    target, folder = Path(target), Path(folder)
+    real_folder = os.path.realpath(folder)
+    real = os.path.realpath(target)
+    if os.path.commonpath([real_folder, real]) != real_folder or real == real_folder:
+        shown = given if len(given) <= 200 else given[:197] + "..."
+        raise FlixpyError(f"{what} '{shown}' resolves outside the output folder (to {real}, "
+                          f"through a symbolic link): expected a file inside {_folder_name(folder)}")
+    return target
 
 
 # ---------------------------------------------------------------------------

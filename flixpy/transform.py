@@ -25,6 +25,7 @@ from .limits import MAX_CASES, MAX_FREQUENCIES, check_size
 from .linelexer import integer, number, numbers, parse_lines, size
 from .parameters import DISPERSIBLE, KIND_ALIASES
 from .physics.tvc import ENGINE_TYPES
+from .transaction import check_output_name
 
 __all__ = ["build_dataset", "batch_keywords", "batch_kind", "DatasetTransformer", "TRANSFORMERS",
            "RETAIN"]
@@ -736,14 +737,24 @@ class MatlabT(DatasetTransformer):
         name = str(fname).strip()
         if not name.lower().endswith(".m"):
             raise self.err(f"expected an m-file name ending in .m, found '{name}'", fname.line)
-        return ds.MatlabConversion(what="System", filename=name, what_line=what.line, **self.common())
+        self._inside_output_folder(name, "m-file name", fname.line)
+        return ds.MatlabConversion(what="System", filename=name, what_line=what.line,
+                                   filename_line=fname.line, **self.common())
 
     def matrix(self, t):
         what = t[0]
         name = str(what).split()[1]
         fname = str(t[1]).strip() if len(t) > 1 else ""
+        if fname:
+            self._inside_output_folder(fname, "file name", t[1].line)
         return ds.MatlabConversion(what="Matrix", matrix_name=name, filename=fname, what_line=what.line,
-                                   **self.common())
+                                   filename_line=t[1].line if fname else 0, **self.common())
+
+    def _inside_output_folder(self, name: str, what: str, line: int) -> None:
+        try:
+            check_output_name(name, what)
+        except FlixpyError as exc:
+            raise self.err(exc.message, line) from None
 
 
 # ---------------------------------------------------------------------------- dispatch

@@ -218,3 +218,116 @@ def test_binary_mat_file(tmp_path):
     assert got["Kpr_t20"].tobytes() == mat.values.tobytes()
     with pytest.raises(FlixpyError, match="not a valid Matlab name"):
         matrix_to_mat(Matrix("2x", "bad", [[1.0]]))
+
+
+# ------------------------------------------------- m-file names stay in the output folder (issue 23 item 7)
+def _t20_run_folder(tmp_path, mfile):
+    """A folder holding the T20 design input (its first m-file name replaced
+    by ``mfile``) and the outputs of a run of the original; (input, line of
+    the name, snapshot of the folder's files)."""
+    import shutil
+
+    from conftest import T20_SEED
+    from flixpy.runner import run_file
+
+    folder = tmp_path / "work"
+    folder.mkdir()
+    inp = folder / "Design_T20.Inp"
+    text = T20_SEED.read_text()
+    inp.write_text(text)
+    shutil.copy(T20_SEED.with_suffix(".Qdr"), folder / "Design_T20.Qdr")
+    run_file(inp, log=lambda m: None)
+    lines = text.split("\n")
+    line = lines.index("pitch_rb_t20.m") + 1
+    lines[line - 1] = mfile
+    inp.write_text("\n".join(lines))
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    return inp, line, before
+
+
+@pytest.mark.parametrize("mfile,why", [
+    ("../startup.m", "contains '..'"),
+    ("sub/../../startup.m", "contains '..'"),
+    ("{outside}/startup.m", "is an absolute path"),
+])
+def test_mfile_name_outside_the_output_folder_is_refused_at_its_line(capsys, tmp_path, mfile, why):
+    from cli_helper import run_cli
+
+    outside = tmp_path / "home"
+    outside.mkdir()
+    mfile = mfile.format(outside=outside)
+    inp, line, before = _t20_run_folder(tmp_path, mfile)
+    code, out, err = run_cli(capsys, "run", inp)
+    assert code == 1, err
+    assert (f"flixpy: error: Design_T20.Inp:{line}: Matlab conversion 'Pitch Design Model': "
+            f"m-file name '{mfile}' {why}") in err, err
+    assert "Traceback" not in err and "internal error" not in err
+    assert not (tmp_path / "startup.m").exists() and list(outside.iterdir()) == []
+    assert {p.name: p.read_bytes() for p in inp.parent.iterdir()} == before
+
+
+@pytest.mark.parametrize("link", ["folder", "file"])
+def test_mfile_name_through_a_symlink_out_of_the_folder_is_refused(capsys, tmp_path, link):
+    from cli_helper import run_cli
+
+    outside = tmp_path / "home"
+    outside.mkdir()
+    (outside / "startup.m").write_text("% the user's own\n")
+    mfile = "lnk/startup.m" if link == "folder" else "mine.m"
+    inp, line, before = _t20_run_folder(tmp_path, mfile)
+    if link == "folder":
+        (inp.parent / "lnk").symlink_to(outside)
+    else:
+        (inp.parent / "mine.m").symlink_to(outside / "startup.m")
+    code, out, err = run_cli(capsys, "run", inp)
+    assert code == 1, err
+    assert (f"flixpy: error: Design_T20.Inp:{line}: Matlab conversion 'Pitch Design Model': "
+            f"m-file name '{mfile}' resolves outside the output folder") in err, err
+    assert (outside / "startup.m").read_text() == "% the user's own\n"
+    assert sorted(p.name for p in outside.iterdir()) == ["startup.m"]
+    assert {p.name: p.read_bytes() for p in inp.parent.iterdir() if not p.is_symlink()} == before
+
+
+def test_mfile_in_a_subfolder_of_the_output_folder_is_still_written(tmp_path):
+    ds = MatlabConversion(title="Pitch Design Model", file="T20.Inp", line=195,
+                          what="System", filename="sub/pitch_rb_t20.m", filename_line=197)
+    assert export(ds, _sf(), tmp_path) == [tmp_path / "sub" / "pitch_rb_t20.m"]
+
+
+@pytest.mark.parametrize("name", ["../x.m", "/tmp/x.m", "a/../../x.m"])
+def test_export_refuses_a_name_outside_the_folder_at_the_name_line(tmp_path, name):
+    out = tmp_path / "out"
+    out.mkdir()
+    ds = MatlabConversion(title="Pitch Design Model", file="T20.Inp", line=195,
+                          what="System", filename=name, filename_line=197)
+    with pytest.raises(FlixpyError) as ei:
+        export(ds, _sf(), out)
+    e = ei.value
+    assert (e.file, e.line, e.kind, e.title) == ("T20.Inp", 197, "Matlab conversion",
+                                                 "Pitch Design Model")
+    assert list(tmp_path.rglob("x.m")) == []
+
+
+def test_matrix_file_that_is_a_symlink_out_of_the_folder_is_refused(tmp_path):
+    outside = tmp_path / "home"
+    outside.mkdir()
+    (outside / "secret").write_text("keep")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "TVC.mat").symlink_to(outside / "secret")
+    ds = MatlabConversion(title="TVC Matrix", file="f.Inp", line=7, what="Matrix",
+                          matrix_name="TVC", what_line=9)
+    with pytest.raises(FlixpyError, match="matrix file 'TVC.mat' resolves outside") as ei:
+        export(ds, _sf(), out)
+    assert ei.value.line == 9
+    assert (outside / "secret").read_text() == "keep"
+
+
+def test_matrix_conversion_file_name_outside_the_folder_is_refused_at_parse():
+    from flixpy.inp import parse_text
+
+    text = ("CONVERT TO MATLAB FORMAT ........\nGains\nMatrix Kq\n../../Kq.mat\n")
+    with pytest.raises(FlixpyError) as ei:
+        parse_text(text, "f.Inp")
+    assert str(ei.value) == ("f.Inp:4: Matlab conversion 'Gains': file name '../../Kq.mat' "
+                             "contains '..': expected a file name inside the output folder")

@@ -261,7 +261,8 @@ def export_files(ds, sf, out_dir, mat_format: str = "ascii") -> list[tuple[Path,
     sf : flixpy.systems_file.SystemsFile
     out_dir : str or path-like
         Folder for the files.  An m-file name with a folder part is taken
-        relative to it.
+        relative to it; a name that is absolute, contains ``..`` or resolves
+        outside it (through a symbolic link) is refused.
     mat_format : {"ascii", "binary"}, optional
         How a matrix is written: the ASCII ``NAME.mat`` of ``load NAME
         -ascii`` (default, the seed's scripts) or a binary MAT-file
@@ -277,7 +278,8 @@ def export_files(ds, sf, out_dir, mat_format: str = "ascii") -> list[tuple[Path,
     Raises
     ------
     FlixpyError
-        Located at the dataset: unknown system or matrix, bad names.
+        Located at the dataset: unknown system or matrix, bad names, a
+        file outside ``out_dir`` (at the file name's line).
     """
     if mat_format not in MAT_FORMATS:
         raise FlixpyError(f"Matlab matrix format must be 'ascii' or 'binary', not {mat_format!r}")
@@ -293,12 +295,14 @@ def export_files(ds, sf, out_dir, mat_format: str = "ascii") -> list[tuple[Path,
             rel = Path(ds.filename)
             if rel.suffix != ".m":
                 rel = rel.with_name(rel.name + ".m")
-            target = out_dir / rel
+            target = _inside(out_dir / rel, out_dir, ds.filename, "m-file name",
+                             ds.filename_line or None)
         elif what == "matrix":
             if not ds.matrix_name:
                 raise FlixpyError("no matrix name: expected 'Matrix NAME'")
             mat = sf.matrix(ds.matrix_name)
-            target = out_dir / matrix_filename(mat.name)
+            name = matrix_filename(mat.name)
+            target = _inside(out_dir / name, out_dir, name, "matrix file", ds.what_line or None)
             data = (matrix_to_mat(mat) if mat_format == "binary"
                     else matrix_to_ascii(mat).encode("utf-8"))
         else:
@@ -306,6 +310,18 @@ def export_files(ds, sf, out_dir, mat_format: str = "ascii") -> list[tuple[Path,
     except FlixpyError as e:
         raise e.located(**ds.where) from None
     return [(target, data)]
+
+
+def _inside(target: Path, out_dir: Path, given: str, what: str, line: int | None) -> Path:
+    """``target`` if it stays inside ``out_dir`` (no absolute name, no ``..``,
+    no symbolic link leading out: :func:`flixpy.transaction.check_inside`);
+    else the error at ``line``."""
+    from ..transaction import check_inside
+
+    try:
+        return check_inside(target, out_dir, given, what)
+    except FlixpyError as e:
+        raise e.located(line=line) from None
 
 
 def export(ds, sf, out_dir, mat_format: str = "ascii") -> list[Path]:
