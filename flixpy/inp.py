@@ -13,7 +13,9 @@ header dots of any length, Fortran numbers, commas or blanks between values.
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -88,11 +90,14 @@ class InputFile:
 
 def read_text(path: Path, name: str | None = None) -> str:
     """Decode an input file; refuse binary content with a clear message."""
+    from .transaction import read_regular_file
+
     name = name or str(path)
     try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise FlixpyError(f"cannot read input file: {exc.strerror}", file=name) from None
+        data = read_regular_file(path, "input file")      # a FIFO or a device is not read
+    except FlixpyError as exc:
+        exc.file = name
+        raise
     if b"\x00" in data:
         raise InputError("this is not a text file (it contains NUL bytes)", file=name)
     if data.endswith(b"\x1a"):           # the end-of-file mark of DOS editors
@@ -282,18 +287,24 @@ def parse_text(text: str, filename: str = "<input>", path: Path | None = None) -
 
 def missing_file(path, given: str, key: str) -> str | None:
     """Why the file an input names under ``key`` (as ``given``, resolved to
-    ``path``) cannot be read -- no such file, a folder, a name the system
-    refuses (too long, ...) -- as the message's text; None for a regular file."""
+    ``path``) cannot be read -- no such file, a folder, not a regular file (a
+    FIFO would block, a device never end), a name the system refuses (too
+    long, ...) -- as the message's text; None for a regular file."""
     path = Path(path)
     shown = given if len(given) <= 60 else given[:57] + "..."
     try:
-        if path.is_file():
-            return None
-        if path.is_dir():
-            return f"{key}: '{shown}' is a folder, not a file"
-    except OSError as exc:                       # e.g. ENAMETOOLONG: is_file does not catch it
+        mode = os.stat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        return f"{key}: no file '{shown}' (looked for {path if len(str(path)) <= 200 else '...'})"
+    except OSError as exc:                       # e.g. ENAMETOOLONG
         return f"{key}: cannot use '{shown}': {exc.strerror or exc}"
-    return f"{key}: no file '{shown}' (looked for {path if len(str(path)) <= 200 else '...'})"
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return f"{key}: '{shown}' is a folder, not a file"
+    kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode)
+            else "a device")
+    return f"{key}: '{shown}' is not a regular file ({kind})"
 
 
 def parse_file(path, display_name: str | None = None) -> InputFile:

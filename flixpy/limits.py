@@ -11,6 +11,7 @@ of exhausting memory or overflowing later.  ``docs/input_format.md``
   :data:`DEFAULT_MAX_SIGNALS`; set the environment variable
   ``FLIXPY_MAX_SIGNALS`` to change it.
 - :data:`MAX_MAGNITUDE`: the largest magnitude of a physical value or gain.
+- :data:`MAX_TOML_BYTES`: the largest requirements or tune file.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import os
 from .errors import FlixpyError
 
 __all__ = ["DEFAULT_MAX_SIGNALS", "MAX_SIGNALS_VARIABLE", "MAX_MAGNITUDE", "MAX_DIGITS", "MAX_LINE_LENGTH",
-           "MAX_CASES", "MAX_FREQUENCIES",
+           "MAX_CASES", "MAX_FREQUENCIES", "MAX_TOML_BYTES", "MAX_TOML_DEPTH",
            "max_signals", "check_size"]
 
 #: The default of :func:`max_signals`.  A dense n-by-n matrix of doubles takes
@@ -59,6 +60,17 @@ MAX_CASES = 10_000_000
 #: 44000; one response of the example's 91-state system on it takes minutes
 #: and every loop holds a few arrays of it.
 MAX_FREQUENCIES = 1_000_000
+
+
+#: The largest TOML file (requirements, tune file): 4 MiB, some 1000 times the
+#: example's (about 4 kB each); more is no file a person writes, and reading
+#: stops there (``/dev/urandom`` or a file that grows never ends).
+MAX_TOML_BYTES = 4 * 1024 * 1024
+
+#: The deepest nesting of arrays and inline tables in a TOML file: the
+#: example's files nest 2 deep; Python's TOML reader recurses once per level
+#: and runs out of stack near 1000.
+MAX_TOML_DEPTH = 100
 
 
 def max_signals() -> int:

@@ -3,8 +3,12 @@
 Both kinds are TOML (Python 3.11 ``tomllib``; on 3.10 the ``tomli`` package
 when installed, otherwise reading one is an error that says so).  A file
 that cannot be read, or is not valid TOML, is one :class:`FlixpyError`
-naming the file, and the line for a syntax error.  What the tables mean is
-the business of each kind's module (:mod:`flixpy.analysis.requirements`,
+naming the file, and the line for a syntax error.  Only a regular file of
+at most :data:`flixpy.limits.MAX_TOML_BYTES` is read (a FIFO or a device is
+refused without being opened for a blocking read), and arrays, inline tables
+and dotted keys nest at most :data:`flixpy.limits.MAX_TOML_DEPTH` deep (the
+TOML reader recurses once per level).  What the tables mean is the business
+of each kind's module (:mod:`flixpy.analysis.requirements`,
 :mod:`flixpy.tuning.spec`).
 """
 
@@ -14,6 +18,7 @@ import re
 from pathlib import Path
 
 from .errors import FlixpyError
+from .limits import MAX_TOML_BYTES, MAX_TOML_DEPTH
 
 __all__ = ["read_toml_text", "parse_toml", "as_float", "shown"]
 
@@ -34,13 +39,14 @@ def read_toml_text(path, what: str) -> str:
     Raises
     ------
     FlixpyError
-        "cannot read the <what>: ..." naming the file.
+        Naming the file: "cannot read the <what>: ...", not a regular file
+        (a FIFO, a device), larger than :data:`flixpy.limits.MAX_TOML_BYTES`,
+        not UTF-8.
     """
+    from .transaction import read_regular_file
+
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise FlixpyError(f"cannot read the {what}: {exc}", file=str(p)) from None
+    data = read_regular_file(p, what, limit=MAX_TOML_BYTES)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:          # TOML is UTF-8: name the byte and its line
@@ -67,8 +73,13 @@ def parse_toml(text: str, source: str, what: str) -> dict:
         TOML reader is installed (Python 3.10 without ``tomli``).
     """
     toml = _toml(what)
+    check_depth(text, source)
     try:
         return toml.loads(text)
+    except RecursionError:      # what check_depth does not foresee: still one line
+        raise FlixpyError(f"nested too deep: expected arrays, inline tables and dotted keys "
+                          f"nested at most {MAX_TOML_DEPTH} levels deep "
+                          "(flixpy.limits.MAX_TOML_DEPTH)", file=source) from None
     except toml.TOMLDecodeError as exc:
         m = _AT_LINE.search(str(exc))
         msg = _AT_LINE.sub("", str(exc))
@@ -78,6 +89,98 @@ def parse_toml(text: str, source: str, what: str) -> dict:
         m = _LONG_NUMBER.search(text)
         raise FlixpyError(f"not valid TOML: a whole number of more than {_INT_DIGITS} digits",
                           file=source, line=text.count("\n", 0, m.start()) + 1 if m else None) from None
+
+
+#: What the nesting scan stops at: brackets, string quotes, comments, dots,
+#: the separators that start a key, and line ends.
+_SCAN = re.compile(r"""[\[\]{}#"'.,=\n]""")
+
+
+def check_depth(text: str, source: str) -> None:
+    """Refuse TOML text whose arrays and inline tables, or whose dotted keys,
+    nest more than :data:`flixpy.limits.MAX_TOML_DEPTH` deep, at the line
+    where the limit is passed.
+
+    A scan, not a parse: it skips strings and comments and counts open
+    brackets and braces, and the dots of each key (at the start of a line
+    outside brackets, in a table header, after ``{`` or ``,`` in an inline
+    table).  Invalid TOML is left to the TOML reader.
+
+    Raises
+    ------
+    FlixpyError
+        "nested too deep", naming ``source`` and the line.
+    """
+    if text.count("[") + text.count("{") <= MAX_TOML_DEPTH and text.count(".") <= MAX_TOML_DEPTH:
+        return                                  # cannot nest deeper: no scan
+    stack: list[str] = []
+    in_key, dots, line, pos, n = True, 0, 1, 0, len(text)
+    while True:
+        m = _SCAN.search(text, pos)
+        if m is None:
+            return
+        c, pos = m.group(), m.end()
+        if c == "\n":
+            line += 1
+            if not stack:
+                in_key, dots = True, 0
+        elif c == "#":
+            end = text.find("\n", pos)
+            pos = n if end < 0 else end
+        elif c in "\"'":
+            triple = text.startswith(c * 2, pos)
+            close = c * 3 if triple else c
+            i = pos + 2 if triple else pos
+            while True:
+                j = text.find(close, i)
+                k = text.find("\n", i) if not triple else -1
+                if j < 0 or 0 <= k < j:         # unterminated: the reader says so
+                    j = k if k >= 0 else n
+                    break
+                if c == '"' and _escaped(text, j):
+                    i = j + 1
+                    continue
+                j += len(close)
+                for _ in range(2 if triple else 0):     # a text may end in 1 or 2 quotes
+                    if j < n and text[j] == c:
+                        j += 1
+                break
+            line += text.count("\n", pos, j) if triple else 0
+            pos = j
+        elif c in "[{":
+            header = c == "[" and not stack and in_key
+            stack.append(c)
+            if header and text.startswith("[", pos):     # [[array of tables]]
+                stack.append(c)
+                pos += 1
+            if len(stack) > MAX_TOML_DEPTH:
+                _too_deep(source, line, "arrays and inline tables")
+            in_key, dots = (c == "{" or header), 0
+        elif c in "]}":
+            if stack:
+                stack.pop()
+            in_key = False
+        elif c == ",":
+            in_key, dots = bool(stack) and stack[-1] == "{", 0
+        elif c == "=":
+            in_key = False
+        elif c == "." and in_key:
+            dots += 1
+            if dots > MAX_TOML_DEPTH:
+                _too_deep(source, line, "dotted keys")
+
+
+def _escaped(text: str, j: int) -> bool:
+    """Whether the quote at ``j`` follows an odd number of backslashes."""
+    k = j
+    while k > 0 and text[k - 1] == "\\":
+        k -= 1
+    return (j - k) % 2 == 1
+
+
+def _too_deep(source: str, line: int, what: str) -> None:
+    raise FlixpyError(f"{what} nested more than {MAX_TOML_DEPTH} levels deep: expected at most "
+                      f"{MAX_TOML_DEPTH} (flixpy.limits.MAX_TOML_DEPTH)", file=source, line=line)
 
 
 def _toml(what: str):

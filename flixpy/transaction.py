@@ -45,7 +45,7 @@ from .errors import FlixpyError
 
 __all__ = ["Transaction", "FileLock", "recover", "remove_stale_temps", "write_file",
            "os_error", "check_regular_file", "check_folder", "check_target", "journal_path",
-           "lock_path", "check_output_name", "check_inside"]
+           "lock_path", "check_output_name", "check_inside", "read_regular_file"]
 
 _CHUNK = 1 << 20
 _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.flixpy-(?P<pid>[0-9]+)-[0-9a-f]{8}\.tmp$")
@@ -105,6 +105,65 @@ def check_regular_file(path, what: str = "input file") -> Path:
         raise FlixpyError(f"{path}: not a regular file ({_kind(st.st_mode)}); "
                           f"expected a{'n' if what[0] in 'aeiou' else ''} {what}")
     return path
+
+
+def read_regular_file(path, what: str = "input file", limit: int | None = None) -> bytes:
+    """The bytes of ``path`` if it is a regular file (after symbolic links) of
+    at most ``limit`` bytes (None: any size).
+
+    The file is checked before it is opened (``os.stat``), opened with
+    ``O_NONBLOCK`` (opening a FIFO for reading otherwise waits for a writer)
+    and checked again on the open file (``os.fstat``), so that a FIFO, a
+    device (``/dev/urandom`` never ends) or a socket is refused, never read.
+    At most ``limit + 1`` bytes are read, whatever the size says.
+
+    Raises
+    ------
+    FlixpyError
+        Naming the file (``error.file``): no such file, a folder, not a
+        regular file, larger than ``limit``, or the system's reason.
+    """
+    path = Path(path)
+    fname = str(path)
+    a = "an" if what[0] in "aeiou" else "a"
+
+    def refuse(st) -> None:
+        if stat.S_ISDIR(st.st_mode):
+            raise FlixpyError(f"is a folder, not {a} {what}", file=fname)
+        if not stat.S_ISREG(st.st_mode):
+            raise FlixpyError(f"not a regular file ({_kind(st.st_mode)}); expected {a} {what}",
+                              file=fname)
+        if limit is not None and st.st_size > limit:
+            raise FlixpyError(_too_large(st.st_size, limit, what), file=fname)
+
+    try:
+        refuse(os.stat(path))
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise FlixpyError(f"no such {what}", file=fname) from None
+    except OSError as e:
+        raise FlixpyError(f"cannot read the {what}: {e.strerror or e}", file=fname) from None
+    try:
+        refuse(os.fstat(fd))              # the file opened is the one checked
+        chunks, size = [], 0
+        while True:
+            chunk = os.read(fd, _CHUNK if limit is None else min(_CHUNK, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+            if limit is not None and size > limit:
+                raise FlixpyError(_too_large(size, limit, what, more=True), file=fname)
+    except OSError as e:
+        raise FlixpyError(f"cannot read the {what}: {e.strerror or e}", file=fname) from None
+    finally:
+        os.close(fd)
+    return b"".join(chunks)
+
+
+def _too_large(size: int, limit: int, what: str, more: bool = False) -> str:
+    return (f"{'more than ' if more else ''}{limit if more else size} bytes: too large for "
+            f"{'an' if what[0] in 'aeiou' else 'a'} {what} (at most {limit} bytes)")
 
 
 def _kind(mode: int) -> str:

@@ -5,6 +5,7 @@ physics refuses, files that are not regular files, non-UTF-8 file names,
 import os
 import shutil
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -118,3 +119,139 @@ def test_non_utf8_file_name(capfdbinary, tmp_path):
     assert r.returncode == 1
     assert b"flixpy: error: f\\xf6\\xf6.Inp:" in r.stderr, r.stderr
     assert b"internal error" not in r.stderr
+
+
+# ----------------------------------------- files that are not regular files (issue 23 item 8)
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "Space_Plane"
+HANG = 60       # seconds: far more than any of these runs takes; a regression fails, not hangs
+
+
+def _flixpy(args, cwd):
+    """``python -m flixpy ARGS`` in a child process, killed after HANG seconds:
+    (exit status, stderr)."""
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    try:
+        r = subprocess.run([sys.executable, "-m", "flixpy", *map(str, args)], cwd=cwd, env=env,
+                           capture_output=True, text=True, timeout=HANG)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"flixpy {' '.join(map(str, args))} did not end in {HANG} s (it reads a "
+                    "FIFO or a device)")
+    return r.returncode, r.stderr
+
+
+def _small_system(folder):
+    from flixpy.model import System
+    from flixpy.systems_file import SystemsFile, save
+
+    sf = SystemsFile([System("L", [[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["u"],
+                             states=["x"], outputs=["y"])])
+    save(sf, folder / "L.Qdr")
+    return folder / "L.Qdr"
+
+
+def _special(tmp_path, kind):
+    if kind == "fifo":
+        p = tmp_path / "req.toml"
+        os.mkfifo(p)
+        return p, f"{p}: not a regular file (a FIFO)"
+    return Path("/dev/urandom"), "/dev/urandom: not a regular file (a character device)"
+
+
+def _command(tmp_path, command, f):
+    if command == "margins":
+        return ["margins", _small_system(tmp_path), "L", "--require", f]
+    if command == "report":
+        (tmp_path / "models").mkdir()
+        return ["report", tmp_path / "models", "--out", tmp_path / "page", "--require", f]
+    if command == "tune":
+        return ["tune", f]
+    if command == "dispersions --require":
+        inp = tmp_path / "d.Inp"
+        inp.write_text((EXAMPLE / "Dispersions" / "Dispersions_T82.Inp").read_text().replace(
+            "../", f"{EXAMPLE}/"))
+        return ["dispersions", inp, "--require", f]
+    raise AssertionError(command)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "urandom"])
+@pytest.mark.parametrize("command", ["margins", "report", "tune", "dispersions --require"])
+def test_a_toml_file_that_is_a_fifo_or_a_device_is_refused_without_reading(tmp_path, command,
+                                                                           kind):
+    if kind == "urandom" and not os.path.exists("/dev/urandom"):
+        pytest.skip("no /dev/urandom")
+    f, expected = _special(tmp_path, kind)
+    code, err = _flixpy(_command(tmp_path, command, f), tmp_path)
+    assert code == 1, err
+    assert expected in err, err
+    assert "internal error" not in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("kind", ["fifo", "urandom"])
+def test_a_dispersion_requirements_file_that_is_a_fifo_or_a_device_is_refused(tmp_path, kind):
+    if kind == "urandom" and not os.path.exists("/dev/urandom"):
+        pytest.skip("no /dev/urandom")
+    f, _ = _special(tmp_path, kind)
+    text = (EXAMPLE / "Dispersions" / "Dispersions_T82.Inp").read_text().replace(
+        "../Analysis_Models", f"{EXAMPLE}/Analysis_Models")
+    line = _line_of(text, "Requirements File")
+    given = "req.toml" if kind == "fifo" else str(f)      # relative to the dispersion file
+    inp = tmp_path / "d.Inp"
+    inp.write_text(text.replace("../requirements.toml", given))
+    code, err = _flixpy(["dispersions", inp], tmp_path)
+    assert code == 1, err
+    kind_text = "a FIFO" if kind == "fifo" else "a device"
+    assert f"d.Inp:{line}: dispersion '" in err, err
+    assert f"Requirements File: '{given}' is not a regular file ({kind_text})" in err, err
+
+
+def test_a_tune_files_requirements_that_are_a_fifo_are_refused(tmp_path):
+    os.mkfifo(tmp_path / "req.toml")
+    (tmp_path / "t.toml").write_text('requirements = "req.toml"\n')
+    code, err = _flixpy(["tune", tmp_path / "t.toml"], tmp_path)
+    assert code == 1, err
+    assert "requirements: 'req.toml' is not a regular file (a FIFO)" in err, err
+
+
+def test_an_input_file_that_is_a_fifo_is_refused_by_the_library_reader(tmp_path):
+    # inputs reached without the command line's check: a tune file's glob, a dispersion's
+    # Input File, the Rebuilder; parse_file must not open a FIFO for a blocking read
+    import signal
+
+    from flixpy.inp import parse_file
+
+    fifo = tmp_path / "x.Inp"
+    os.mkfifo(fifo)
+
+    def hang(*a):
+        raise AssertionError("parse_file blocked on a FIFO")
+
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.alarm(HANG)
+    try:
+        with pytest.raises(FlixpyError) as info:
+            parse_file(fifo)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    assert str(info.value) == "x.Inp: not a regular file (a FIFO); expected an input file"
+
+
+def test_a_toml_file_beyond_the_size_limit_is_refused(tmp_path):
+    from flixpy.analysis.requirements import load_requirements
+    from flixpy.limits import MAX_TOML_BYTES
+
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as fh:
+        fh.truncate(MAX_TOML_BYTES + 1)            # sparse: nothing is written
+    with pytest.raises(FlixpyError) as info:
+        load_requirements(big)
+    assert str(info.value) == (f"{big}: {MAX_TOML_BYTES + 1} bytes: too large for a requirements "
+                               f"file (at most {MAX_TOML_BYTES} bytes)")
+    ok = tmp_path / "ok.toml"
+    ok.write_text("[default]\nclosed_loop_max_real = 0.0\n#" + " " * (MAX_TOML_BYTES - 100) + "\n")
+    assert load_requirements(ok) is not None

@@ -269,3 +269,44 @@ def test_a_file_that_is_not_utf8_names_the_line(tmp_path):
         load_requirements(p)
     assert str(info.value) == (f"{p}:3: cannot read the requirements file: byte 0xe9 is not UTF-8 "
                                "text (TOML files are UTF-8)")
+
+
+# ------------------------------------------------ nesting beyond the reader's stack (issue 23 item 9)
+DEEP = [
+    ("x = " + "[" * 1000 + "]" * 1000 + "\n", 3, "arrays and inline tables nested more than 100"),
+    ("x = " + "{a = " * 20000 + "1" + "}" * 20000 + "\n", 3, "arrays and inline tables nested more than 100"),
+    ("x" + ".a" * 20000 + " = 1\n", 3, "dotted keys nested more than 100"),
+    ("[x" + ".a" * 5000 + "]\ny = 1\n", 3, "dotted keys nested more than 100"),
+]
+
+
+@pytest.mark.parametrize("body,line,message", DEEP, ids=["arrays", "inline tables", "dotted keys",
+                                                         "table header"])
+def test_nesting_deeper_than_the_limit_is_one_located_line(capsys, tmp_path, body, line, message):
+    p = tmp_path / "deep.toml"
+    p.write_text("title = 'deep'\n\n" + body)
+    with pytest.raises(FlixpyError) as info:
+        load_requirements(p)
+    assert str(info.value).startswith(f"{p}:{line}: {message} levels deep"), str(info.value)
+    from flixpy.systems_file import SystemsFile, save
+
+    save(SystemsFile([System(OL, [[-1.0]], [[1.0]], [[1.0]], [[0.0]])]), tmp_path / "L.Qdr")
+    code, out, err = run_cli(capsys, "margins", tmp_path / "L.Qdr", OL, "--require", p)
+    assert code == 1
+    assert err.strip().splitlines() == [f"flixpy: error: {info.value}"], err
+
+
+def test_nesting_at_the_limit_is_read():
+    from flixpy.limits import MAX_TOML_DEPTH
+
+    deep = "[" * MAX_TOML_DEPTH + "1.5" + "]" * MAX_TOML_DEPTH
+    text = (f"title = 'x'\nnote = {deep}\n"
+            f"s = \"{'[' * 500}\"  # {'{' * 500}\nt = '''{'.' * 500}'''\n"
+            "[default]\nclosed_loop_max_real = 0.0\n")
+    from flixpy.tomlfile import parse_toml
+    data = parse_toml(text, "ok.toml", "requirements file")
+    assert data["s"] == "[" * 500 and data["t"] == "." * 500
+    v = data["note"]
+    for _ in range(MAX_TOML_DEPTH):
+        (v,) = v
+    assert v == 1.5

@@ -197,3 +197,16 @@ def test_bounds_beyond_the_largest_magnitude(tmp_path, capsys, bounds, message):
                              "--starts", "1")
     assert code == 1
     assert err.strip().splitlines()[-1] == f"flixpy: error: {tune}: {message}"
+
+
+@pytest.mark.parametrize("body", ["x = " + "[" * 1000 + "]" * 1000 + "\n",
+                                  "x = " + "{a = " * 20000 + "1" + "}" * 20000 + "\n"],
+                         ids=["arrays 1000 deep", "20000 inline tables"])
+def test_a_tune_file_nested_too_deep_is_one_located_line(tmp_path, capsys, body):
+    # issue 23 item 9: was "internal error: RecursionError"
+    (tmp_path / "t.toml").write_text("title = 'deep'\n" + body)
+    code, out, err = run_cli(capsys, "tune", tmp_path / "t.toml")
+    assert code == 1, err
+    assert err.strip().splitlines() == [
+        f"flixpy: error: {tmp_path / 't.toml'}:2: arrays and inline tables nested more than 100 "
+        "levels deep: expected at most 100 (flixpy.limits.MAX_TOML_DEPTH)"], err

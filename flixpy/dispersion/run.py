@@ -76,9 +76,11 @@ def nominal_result(job: Job) -> tuple[CaseResult, list]:
 def _meta(job: Job) -> dict:
     req_text = ""
     if job.requirements_path:
-        try:
-            req_text = Path(job.requirements_path).read_text(errors="replace")
-        except OSError:
+        from ..tomlfile import read_toml_text
+
+        try:          # read as when it was loaded: a regular file, bounded in size
+            req_text = read_toml_text(job.requirements_path, "requirements file")
+        except FlixpyError:
             req_text = ""
     return dict(source=job.source, title=job.title, input=job.input_path, system=job.system,
                 closure=job.closure, condition=job.condition, seed=job.plan.seed,
