@@ -209,18 +209,14 @@ def read_hdf5(path) -> SystemsFile:
         mismatch in system 'X'``), a group, attribute or dataset is missing,
         of the wrong kind, type or size, or a link is found.
     """
-    from .transaction import check_regular_file
+    from .transaction import check_regular_file, read_regular_file
 
     path = Path(path)
     fname = str(path)
     if not path.exists() and not path.is_symlink():
         raise FlixpyError("no such systems file", file=fname)
     check_regular_file(path, "systems file")
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except OSError as e:
-        raise FlixpyError(f"cannot read systems file: {e.strerror or e}", file=fname) from None
+    data = read_regular_file(path, "systems file")       # opened without blocking on a FIFO
     return _Reader(data, fname).read(path)
 
 

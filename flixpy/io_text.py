@@ -253,17 +253,13 @@ def read_text(path) -> SystemsFile:
         If the file cannot be read or does not follow the layout; the error
         names the file and line.
     """
-    from .transaction import check_regular_file
+    from .transaction import check_regular_file, read_regular_file
 
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         raise FlixpyError("no such systems file", file=str(path))
     check_regular_file(path, "systems file")
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise FlixpyError(f"cannot read systems file: {e.strerror or e}",
-                          file=str(path)) from None
+    data = read_regular_file(path, "systems file")       # opened without blocking on a FIFO
     sf = parse_text(_decode_bytes(data, str(path)), str(path))
     sf.path = path
     return sf

@@ -16,7 +16,9 @@ A single-dataset run updates the existing systems file.
 
 A run holds the systems file's lock (:class:`flixpy.transaction.FileLock`)
 from before it reads the previous systems file until its outputs are in
-place; a second run of the same file waits.  Nothing is written until every
+place; a second run of the same file waits.  Before it reads its input, a
+run completes the commit journal a killed run left (so a mixed set of
+outputs never outlives the next run, whatever its input holds).  Nothing is written until every
 step has succeeded: then the systems file in both forms and the Matlab files
 of the ``To Matlab Format`` steps are committed as one transaction
 (:class:`flixpy.transaction.Transaction`).  A failed run leaves every
@@ -32,6 +34,7 @@ affects, nothing read or written.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -339,8 +342,10 @@ def run_file(path, *, dataset: str | None = None, systems: str | Path | None = N
     """
     t0 = time.perf_counter()
     path = Path(check_regular_file(path))
-    inp = parse_file(path)
     targets = [Path(systems)] if systems is not None else list(systems_paths(path))
+    # a commit a killed run left half done is completed first, whatever the input holds now
+    _complete_interrupted_commit(targets, log, lock_timeout, hint)
+    inp = parse_file(path)
     out = Path(out_dir) if out_dir else path.parent
     batch, steps = plan_steps(inp, dataset)
     if batch is None and not steps:       # e.g. only a dispersion analysis: nothing is written
@@ -409,6 +414,20 @@ def run_file(path, *, dataset: str | None = None, systems: str | Path | None = N
         + (f" and {len(result.exports)} Matlab files" if result.exports else "")
         + f" ({result.seconds:.2f} s)")
     return result
+
+
+def _complete_interrupted_commit(targets: list[Path], log: Callable[[str], None],
+                                 lock_timeout: float | None, hint: str) -> None:
+    """Complete the commit journal a killed run of these targets left
+    (:func:`flixpy.transaction.recover`), holding their lock; nothing when
+    there is none.  A run does this before it reads its input, so that an
+    input with an error does not leave a mixed set of outputs behind."""
+    journal = journal_path(targets[0])
+    if not os.path.lexists(journal):
+        return
+    with FileLock(lock_path(targets[0]), ", ".join(t.name for t in targets), log=log,
+                  timeout=lock_timeout, hint=hint):
+        recover(journal, log)
 
 
 def run_paths(paths, log: Callable[[str], None] = _stderr,

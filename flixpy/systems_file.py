@@ -18,6 +18,8 @@ behind.  Both forms carry the content's generation (:mod:`flixpy.generation`):
 
 from __future__ import annotations
 
+import os
+import stat
 import warnings
 from pathlib import Path
 
@@ -110,15 +112,18 @@ def stored_generation(path) -> str | None:
     """The generation a systems file says it has, read cheaply (the text
     file's ``! generation`` line, the HDF5 root attribute) without checking
     the content; None when it has none or cannot be read."""
+    from .transaction import read_regular_file
+
     path = Path(path)
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):   # a FIFO would block, a device not end
+            return None
         if is_hdf5_path(path):
             import io
 
             import h5py
 
-            with open(path, "rb") as fh:
-                head = fh.read()
+            head = read_regular_file(path, "systems file")
             with h5py.File(io.BytesIO(head), "r") as f:
                 g = f.attrs.get("generation")
             if isinstance(g, bytes):

@@ -461,11 +461,11 @@ def _apply(temps, journal: Path | None) -> None:
 def _finish_dead_commit(journal: Path) -> None:
     """A journal left where this commit writes its own: complete it if the
     process that wrote it is gone; refuse while it runs."""
-    if not journal.exists():
+    if not os.path.lexists(journal):
         return
     try:
-        pid = int(json.loads(journal.read_text(encoding="ascii")).get("pid", -1))
-    except (OSError, ValueError, AttributeError, TypeError):
+        pid = int(json.loads(_read_journal(journal)).get("pid", -1))
+    except (FlixpyError, ValueError, AttributeError, TypeError):
         pid = -1
     if pid > 0 and pid != os.getpid() and _pid_alive(pid):
         raise FlixpyError(f"{journal.parent / journal.name}: another flixpy process (pid {pid}) "
@@ -480,16 +480,20 @@ def recover(journal, log: Callable[[str], None] = _quiet) -> list[Path]:
     outputs put in place (empty when there was no journal).
     """
     journal = Path(journal)
-    try:
-        text = journal.read_text(encoding="ascii")
-    except FileNotFoundError:
+    if not os.path.lexists(journal):
         return []
-    except (OSError, UnicodeDecodeError) as e:
+    try:
+        text = _read_journal(journal)
+    except (FlixpyError, UnicodeDecodeError) as e:
+        why = e.message.removeprefix("cannot read the commit journal: ") \
+            if isinstance(e, FlixpyError) else str(e)
         raise FlixpyError(f"{journal}: cannot read the commit journal of an interrupted "
-                          f"run: {getattr(e, 'strerror', None) or e}") from None
+                          f"run: {why}") from None
     try:
         doc = json.loads(text)
         pairs = [(journal.parent / t, journal.parent / r) for t, r in doc["files"]]
+        if not all(_is_temp_of(tmp, real) for tmp, real in pairs):
+            raise ValueError("a file that is not a temporary file beside its target")
     except (ValueError, KeyError, TypeError):
         raise FlixpyError(f"{journal}: damaged commit journal of an interrupted run; "
                           "check the files it names and delete it") from None
@@ -509,6 +513,25 @@ def recover(journal, log: Callable[[str], None] = _quiet) -> list[Path]:
     if done:
         log(f"completed the interrupted commit of {', '.join(p.name for p in done)}")
     return done
+
+
+def _is_temp_of(tmp: Path, real: Path) -> bool:
+    """Whether ``tmp`` is named as flixpy names a temporary file of ``real``,
+    beside it (a journal planted by someone else cannot move other files)."""
+    m = _TEMP_RE.match(tmp.name)
+    return (m is not None and m.group("name") == real.name
+            and os.path.normpath(tmp.parent) == os.path.normpath(real.parent))
+
+
+#: The largest commit journal read: a journal names each output twice (some
+#: 200 bytes); a run writes a few dozen.
+_MAX_JOURNAL_BYTES = 1 << 20
+
+
+def _read_journal(journal: Path) -> str:
+    """The text of a commit journal (a regular file: a FIFO put in its place
+    does not block the run that completes it)."""
+    return read_regular_file(journal, "commit journal", limit=_MAX_JOURNAL_BYTES).decode("ascii")
 
 
 def _pid_alive(pid: int) -> bool:

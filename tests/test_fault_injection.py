@@ -250,3 +250,37 @@ def test_two_runs_at_once_do_not_interleave(states, tmp_path):
         assert os.waitstatus_to_exitcode(status) == 0
     assert state(tmp_path, old, new) == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(OUTPUTS + ["Design_T20.Inp"])
+
+
+@pytest.mark.parametrize("bad", ["header", "program"])
+def test_a_journal_is_completed_before_a_bad_input_is_read(capsys, states, tmp_path, bad):
+    """Issue 23 item 10: a run killed between the renames of its commit leaves a journal
+    and a mixed set; the next run completes it first, even when its input now has an
+    error (a line no dataset has, or a value a program refuses) -- then fails at that
+    error, leaving the new outputs and no journal."""
+    old, new = states
+    folder = tmp_path / "w"
+    inp = prepare(folder, old)
+    # rename 1 puts the journal in place, renames 2..8 the outputs: killed at rename 4
+    assert killed_at(lambda: run_file(inp, log=_quiet), "replace", 4)
+    assert state(folder, old, new) == "torn"
+    text = inp.read_text()
+    if bad == "header":
+        lines = text.split("\n")
+        lines.insert(2, "NOT A KNOWN DATASET HEADER ........")
+        line = 3
+        inp.write_text("\n".join(lines))
+        expected = f"flixpy: error: Design_T20.Inp:{line}: unknown dataset header"
+    else:
+        assert "Extract States : 3 4 7" in text
+        inp.write_text(text.replace("Extract States : 3 4 7", "Extract States : 3 4 70"))
+        expected = "flixpy: error: Design_T20.Inp:"
+    code, out, err = run_cli(capsys, "run", inp)
+    assert code == 1, err
+    errors = [x for x in err.splitlines() if x.startswith("flixpy: error:")]
+    assert len(errors) == 1 and errors[0].startswith(expected), err
+    assert "completed the interrupted commit" in err
+    assert not journal_path(folder / "Design_T20.h5").exists()
+    assert state(folder, old, new) == "new"
+    assert temps(folder) == []
+    assert not lock_path(folder / "Design_T20.h5").exists()

@@ -274,3 +274,44 @@ def test_a_journal_of_a_running_process_is_left_alone(tmp_path):
     assert str(info.value) == (f"{journal_path(a)}: another flixpy process (pid {os.getppid()}) is "
                                "writing these files; try again when it has finished")
     assert a.read_bytes() == b"old h5"
+
+
+def test_a_journal_naming_files_other_than_flixpys_temps_moves_nothing(tmp_path):
+    """A journal planted by someone who may write the folder must not move a file of
+    theirs over one of the user's (item 7's rule for what a run writes)."""
+    work, home = tmp_path / "work", tmp_path / "home"
+    work.mkdir()
+    home.mkdir()
+    (home / "startup.m").write_text("the user's own")
+    (work / "evil").write_text("payload")
+    (work / ".T20.h5.flixpy-1-0123abcd.tmp").write_text("payload")
+    for files in ([["evil", "../home/startup.m"]],                           # not a temp file
+                  [[".T20.h5.flixpy-1-0123abcd.tmp", "../home/startup.m"]],  # not its target
+                  [[".T20.h5.flixpy-1-0123abcd.tmp", "../home/T20.h5"]]):    # not beside it
+        journal = journal_path(work / "T20.h5")
+        journal.write_text('{"flixpy-commit": 1, "pid": 1, "files": %s}' % str(files).replace("'", '"'))
+        with pytest.raises(FlixpyError, match="damaged commit journal"):
+            recover(journal)
+        assert (home / "startup.m").read_text() == "the user's own"
+        assert sorted(p.name for p in home.iterdir()) == ["startup.m"]
+        assert (work / "evil").read_text() == "payload"
+
+
+def test_a_fifo_in_place_of_the_journal_does_not_block(tmp_path):
+    import signal
+
+    a, b, c = _old_files(tmp_path)
+    os.mkfifo(journal_path(a))
+
+    def hang(*args):
+        raise AssertionError("reading the journal blocked on a FIFO")
+
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.alarm(30)
+    try:
+        with pytest.raises(FlixpyError, match="not a regular file \\(a FIFO\\)"):
+            recover(journal_path(a))
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    assert a.read_bytes() == b"old h5"
