@@ -25,6 +25,11 @@ process that no longer exists.
 
 :class:`FileLock` is the advisory lock (``fcntl.flock``) that keeps two
 runs from writing the same systems file at once.
+
+Two checks of what the files are: :func:`check_output_name` and
+:func:`check_inside` keep a file name an input gives for an output inside
+the output folder; :func:`read_regular_file` reads only a regular file (a
+FIFO or a device is refused without blocking), at most a given size.
 """
 
 from __future__ import annotations
