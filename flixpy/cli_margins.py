@@ -12,6 +12,15 @@ from .errors import FlixpyError
 __all__ = ["margins"]
 
 
+def _given(ctx: click.Context, name: str) -> bool:
+    """Whether option ``name`` was given (on the command line or in the
+    environment), not left at its default."""
+    from click.core import ParameterSource
+
+    return ctx.get_parameter_source(name) in (ParameterSource.COMMANDLINE,
+                                              ParameterSource.ENVIRONMENT)
+
+
 @click.command()
 @SYSTEMS
 @TITLE
@@ -28,11 +37,14 @@ def margins(systems, title, loops, all_loops, as_json, n_grid, wmin, wmax, closu
     opens one loop at a time (1-based number, roll/pitch/yaw or an input
     label) with the other loops closed by u = CLOSURE * y; --all-loops (the
     default for a square multi-loop system) analyses each loop in turn.  A
-    SISO system without --loop is taken as the negative-feedback loop
-    transfer L itself.
+    SISO system without --loop or --closure is taken as the negative-feedback
+    loop transfer L itself; with --closure it is G across the loop break,
+    closed by u = CLOSURE * y (L = -CLOSURE * G), as with --loop 1.  Each
+    table (and each loop's "convention" in the JSON) says which was used.
 
-    Prints a table per loop (gain crossovers with phase margins, phase
-    crossovers with gain-increase and gain-reduction margins, resonance
+    Prints a table per loop (gain crossovers with phase margins, each the
+    size and direction, lag or lead, of the phase change that reaches
+    -180 deg; phase crossovers with gain-increase and gain-reduction margins, resonance
     peaks, disk and vector margins, closed-loop stability), or with --json
     one JSON document: {"system": TITLE, "loops": [...]}.  The search covers
     the whole frequency axis (w = 0 and w = inf included); the grid sets the
@@ -68,8 +80,10 @@ def margins(systems, title, loops, all_loops, as_json, n_grid, wmin, wmax, closu
     elif sys_.n_inputs != 1 or sys_.n_outputs != 1:
         raise FlixpyError(f"system '{sys_.title}' has {sys_.n_inputs} inputs and "
                           f"{sys_.n_outputs} outputs: choose the loops{LOOP_HINT}")
+    elif _given(click.get_current_context(), "closure"):
+        todo = [1]               # an explicit --closure: the system is G across the break
     else:
-        todo = [None]
+        todo = [None]            # the documented default: the system is L itself
     results = []
     for lp in todo:
         log(f"margins: '{sys_.title}'" + (f", loop {lp}" if lp is not None else "")

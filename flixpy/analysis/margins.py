@@ -50,19 +50,22 @@ from .loops import AXIS_LOOPS, loop_index, loop_transfer
 from ..spectrum import Spectrum, balance, spectrum
 
 __all__ = ["margins", "loop_margins", "Margins", "GainCrossover", "PhaseCrossover",
-           "Peak", "GainMaximum", "DiskMargin", "PEAK_ZETA"]
+           "Peak", "GainMaximum", "DiskMargin", "PEAK_ZETA", "pm_direction", "pm_text"]
 
 _EPS = np.finfo(float).eps
 #: A local maximum of |L| is a resonance peak when the eigenvalue producing
 #: it has a damping ratio up to this.
 PEAK_ZETA = 0.2
-#: ... and the maximum lies within this many half-bandwidths |Re l| of it.
-PEAK_BAND = 20.0
+#: ... and the maximum lies within this many half-bandwidths |Re l| of it
+#: (three half-power bandwidths 2 |Re l|).
+PEAK_BAND = 6.0
 #: The search covers this many decades below the slowest and above the
 #: fastest pole (open or closed loop, origin excluded), beyond the grid.
 SEARCH_DECADES = 2.0
 #: Points per decade of the grid extension and of the Nyquist path.
 EXTENSION_DENSITY = 100
+#: :attr:`Margins.convention` of :func:`margins`: the system handed over is L.
+SISO_CONVENTION = "the system is the loop transfer L (negative feedback, closed loop 1 + L = 0)"
 
 
 @dataclass
@@ -84,12 +87,45 @@ class GainCrossover:
     delay_margin : float
         Pure delay (s) that moves this crossing onto -1:
         ``(PM mod 360 deg, in rad) / frequency`` (MATLAB ``allmargin``).
+    phase_margin_direction : str
+        ``"lag"`` (PM > 0), ``"lead"`` (PM < 0) or ``"none"`` (PM = 0, the
+        crossing is on -1): the direction of the phase change of ``|PM|``
+        degrees that reaches -180 deg (:func:`pm_direction`).
     """
 
     frequency: float
     phase_deg: float
     phase_margin_deg: float
     delay_margin: float = math.inf
+    phase_margin_direction: str = field(init=False, default="none")
+
+    def __post_init__(self):
+        self.phase_margin_direction = pm_direction(self.phase_margin_deg)
+
+
+def pm_direction(pm_deg: float) -> str:
+    """The direction of the phase change that moves a gain crossover onto -1.
+
+    Parameters
+    ----------
+    pm_deg : float
+        Signed phase margin, ``wrap(phase + 180)`` in (-180, 180] degrees.
+
+    Returns
+    -------
+    str
+        ``"lag"`` when ``pm_deg > 0`` (extra phase lag of ``pm_deg`` reaches
+        -180 deg), ``"lead"`` when ``pm_deg < 0`` (extra lead of ``|pm_deg|``
+        does), ``"none"`` at 0 (the crossing is on -1).
+    """
+    return "lag" if pm_deg > 0 else "lead" if pm_deg < 0 else "none"
+
+
+def pm_text(pm_deg: float, spec: str = ".3f") -> str:
+    """A phase margin for people: ``"35.040 deg lead"`` for PM = -35.04
+    (its size and the direction of :func:`pm_direction`; ``"0 deg"`` on -1)."""
+    d = pm_direction(pm_deg)
+    return f"{format(abs(pm_deg), spec)} deg" + ("" if d == "none" else f" {d}")
 
 
 @dataclass
@@ -223,9 +259,12 @@ class Margins:
     Summary attributes (``None`` when there is no such crossing):
     ``gm_high_db``/``gm_high_frequency`` (smallest gain-increase margin),
     ``gm_low_db``/``gm_low_frequency`` (gain-reduction margin closest to
-    0 dB), ``pm_deg``/``pm_frequency`` (phase margin of smallest
-    magnitude), ``delay_margin``/``delay_margin_frequency`` (smallest delay
-    margin).  ``omega_min``/``omega_max`` are the given grid's ends,
+    0 dB), ``pm_deg``/``pm_frequency``/``pm_direction`` (phase margin of
+    smallest magnitude, signed, and the direction, ``"lag"`` or ``"lead"``,
+    of the phase change that reaches -180 deg: :func:`pm_direction`),
+    ``delay_margin``/``delay_margin_frequency`` (smallest delay margin).
+    ``convention`` says how L was formed from the system (the system is L
+    itself, or ``L = -closure_sign * G`` of a loop opened at its break).  ``omega_min``/``omega_max`` are the given grid's ends,
     ``search_min``/``search_max`` the frequencies actually searched.
     ``gain_maxima`` holds every local maximum of ``|L|`` searched (the
     ``peaks`` are those a lightly damped mode produces), ``transfer`` the
@@ -257,6 +296,7 @@ class Margins:
     gm_low_frequency: float | None = None
     pm_deg: float | None = None
     pm_frequency: float | None = None
+    pm_direction: str | None = None
     delay_margin: float | None = None
     delay_margin_frequency: float | None = None
     static_gain: float | None = None
@@ -280,6 +320,7 @@ class Margins:
     loop_name: str | None = None
     axis: str | None = None
     closure_sign: int | None = None
+    convention: str = SISO_CONVENTION
     notes: list = field(default_factory=list)
     transfer: System | None = field(default=None, repr=False, compare=False)
     response: tuple | None = field(default=None, repr=False, compare=False)
@@ -347,11 +388,7 @@ class Margins:
     def table(self) -> str:
         """Text table of all margins, for people."""
         out = [f"Stability margins: {self.title}"]
-        if self.loop is not None:
-            out.append(f"  loop {self.loop} ({self.loop_name}), other loops closed with "
-                       f"u = {'+' if (self.closure_sign or 1) > 0 else '-'}y; "
-                       "margins for negative feedback L = "
-                       f"{'-' if (self.closure_sign or 1) > 0 else '+'}G")
+        out.append(f"  {self.convention}")
         out.append(f"  searched {self.search_min:.4g} .. {self.search_max:.4g} rad/s and "
                    f"w = 0, inf ({self.n_points} points; grid {self.omega_min:.4g} .. "
                    f"{self.omega_max:.4g} rad/s)")
@@ -374,9 +411,10 @@ class Margins:
                        f"counterclockwise -> {self.nyquist_unstable} unstable closed-loop "
                        f"poles (P - N); eigenvalues: {self.closed_loop_unstable} -> {word}")
         out.append("")
-        out += _section("Gain crossovers          freq (rad/s)   phase (deg)   PM (deg)  "
-                        "delay margin (s)",
-                        [f"{g.frequency:12.6g} {g.phase_deg:13.3f} {g.phase_margin_deg:10.3f}  "
+        out += _section("Gain crossovers          freq (rad/s)   phase (deg)   PM (deg, lag/lead "
+                        "to -180)  delay margin (s)",
+                        [f"{g.frequency:12.6g} {g.phase_deg:13.3f} "
+                         f"{pm_text(g.phase_margin_deg):>23s}  "
                          f"{_fmt(g.delay_margin, '.4g'):>14s}" for g in self.gain_crossovers])
         out += _section("Phase crossovers         freq (rad/s)   |L|           GM (dB)   kind"
                         "            unstable poles as gain rises",
@@ -391,8 +429,12 @@ class Margins:
                    f"{_fmt(self.gm_high_frequency, '.6g')} rad/s")
         out.append(f"  Gain margin (reduction) {_fmt(self.gm_low_db, '.3f')} dB at "
                    f"{_fmt(self.gm_low_frequency, '.6g')} rad/s")
-        out.append(f"  Phase margin            {_fmt(self.pm_deg, '.3f')} deg at "
-                   f"{_fmt(self.pm_frequency, '.6g')} rad/s")
+        if self.pm_deg is None:
+            out.append("  Phase margin            - (no gain crossover)")
+        else:
+            out.append(f"  Phase margin            {pm_text(self.pm_deg)} at "
+                       f"{_fmt(self.pm_frequency, '.6g')} rad/s (signed PM {self.pm_deg:+.3f}: "
+                       f"{_PM_MEANING[self.pm_direction]})")
         out.append(f"  Delay margin            {_fmt(self.delay_margin, '.4g')} s at "
                    f"{_fmt(self.delay_margin_frequency, '.6g')} rad/s")
         if self.disk is not None:
@@ -406,6 +448,12 @@ class Margins:
         for n in self.notes:
             out.append(f"  note: {n}")
         return "\n".join(out)
+
+
+#: What the sign of the summary phase margin means, for :meth:`Margins.table`.
+_PM_MEANING = {"lag": "that much extra phase lag puts the crossing on -1",
+               "lead": "that much extra phase LEAD puts the crossing on -1",
+               "none": "the crossing is on -1"}
 
 
 def _section(heading: str, rows: list[str]) -> list[str]:
@@ -725,6 +773,7 @@ def _margins(L: System, omega) -> Margins:
     if res.gain_crossovers:
         g = min(res.gain_crossovers, key=lambda g: abs(g.phase_margin_deg))
         res.pm_deg, res.pm_frequency = g.phase_margin_deg, g.frequency
+        res.pm_direction = g.phase_margin_direction
         g = min(res.gain_crossovers, key=lambda g: g.delay_margin)
         res.delay_margin, res.delay_margin_frequency = g.delay_margin, g.frequency
     return res
@@ -876,13 +925,23 @@ def _peaks(L, ol: Spectrum, at, maxima, res):
 
     The candidate of a maximum at ``w_p`` is the lightly damped eigenvalue
     (``Im l > 0``, damping ratio <= PEAK_ZETA) with the largest modal
-    curvature ``|d^2/dw^2 R_i/(jw - l_i)| = 2 |R_i| / |jw_p - l_i|^3``; the
-    maximum is its resonance when it lies within PEAK_BAND half-bandwidths
-    ``|Re l|`` of the mode and that term makes at least half the curvature
-    of L itself there (a second difference on the exact response).  Otherwise the maximum is a broad hump of the rest of the
-    loop and is not reported.  Comparing with L's own curvature, not with
-    the other residues, keeps nearly defective clusters (whose residues are
-    huge and cancel) from claiming peaks.
+    curvature ``|d^2/dw^2 R_i/(jw - l_i)| = 2 |R_i| / |jw_p - l_i|^3``.  The
+    maximum is its resonance when
+
+    * it lies within PEAK_BAND half-bandwidths ``|Re l|`` of the mode, and
+    * the mode's modal term (with its conjugate, and with any light
+      eigenvalue within ``|Re l| / 2`` of it: a nearly defective cluster,
+      whose residues are huge and cancel, counts as one mode) makes at least as
+      much of the curvature ``d^2 L / dw^2`` there as the rest of the loop,
+      ``L'' - term''`` (``L''`` a second difference on the exact response).
+      The rest is taken from L itself, not from the other residues, so a
+      nearly defective cluster elsewhere cannot outweigh the mode.
+
+    Otherwise the maximum is a broad hump of the rest of the loop (a
+    well-damped mode, a notch's flank) and stays an untagged
+    ``gain_maxima`` entry.  One mode produces at most one peak: when several
+    maxima qualify for the same mode, the one it dominates most (largest
+    ``|term''| / |L'' - term''|``) keeps it.
     """
     lam_all = ol.eigenvalues
     wn_all = np.abs(lam_all)
@@ -895,16 +954,16 @@ def _peaks(L, ol: Spectrum, at, maxima, res):
     light, R = light[ok], R[ok]
     if light.size == 0:
         return
-    undamped = set()
+    lam_light = lam_all[light]
+    found = []                          # (dominance, members, Peak)
     for wp, Lp, i in maxima:
         if i is not None:               # an undamped mode: the peak is infinite
-            if i in light and i not in undamped:
-                undamped.add(i)
-                res.peaks.append(_undamped_peak(L, ol, i, at))
+            if i in light:
+                found.append((math.inf, {int(i)}, _undamped_peak(L, ol, i, at)))
             continue
         if not math.isfinite(abs(Lp)):
             continue
-        curv = 2.0 * np.abs(R) / np.abs(1j * wp - lam_all[light]) ** 3
+        curv = 2.0 * np.abs(R) / np.abs(1j * wp - lam_light) ** 3
         j = int(np.argmax(curv))
         i = int(light[j])
         lam = complex(lam_all[i])
@@ -914,17 +973,30 @@ def _peaks(L, ol: Spectrum, at, maxima, res):
         h = 0.05 * sigma
         if h >= 0.5 * wp:
             continue
-        d2 = abs(at(math.log(wp + h)) - 2.0 * Lp + at(math.log(wp - h))) / (h * h)
-        if not curv[j] >= 0.5 * d2:
-            continue                    # a broad maximum, not this mode's resonance
+        d2 = (at(math.log(wp + h)) - 2.0 * Lp + at(math.log(wp - h))) / (h * h)
+        near = np.abs(lam_light - lam) <= 0.5 * sigma
+        lm, Rm = lam_light[near], R[near]
+        term2 = complex(np.sum(-2.0 * Rm / (1j * wp - lm) ** 3
+                               - 2.0 * np.conj(Rm) / (1j * wp - np.conj(lm)) ** 3))
+        rest2 = abs(d2 - term2)
+        if not abs(term2) >= rest2:
+            continue                    # the rest of the loop makes this maximum
         wn = abs(lam)
         zeta = -lam.real / wn
         mdb = 20.0 * math.log10(abs(Lp))
         ph = math.degrees(math.atan2(Lp.imag, Lp.real))
         cls, state = ol.mode_class(i, L.states)
-        res.peaks.append(Peak(
-            wp, mdb, ph, "gain stabilized" if mdb < 0 else "phase stabilized", -mdb,
-            abs(_wrap180(ph + 180.0)), abs(1.0 + Lp), lam, wn, zeta, cls, state))
+        found.append((abs(term2) / rest2 if rest2 > 0 else math.inf,
+                      {int(k) for k in light[near]},
+                      Peak(wp, mdb, ph, "gain stabilized" if mdb < 0 else "phase stabilized",
+                           -mdb, abs(_wrap180(ph + 180.0)), abs(1.0 + Lp), lam, wn, zeta,
+                           cls, state)))
+    taken = set()
+    for _, members, peak in sorted(found, key=lambda f: -f[0]):
+        if not members & taken:         # one peak per mode
+            taken |= members
+            res.peaks.append(peak)
+    res.peaks.sort(key=lambda p: p.frequency)
 
 
 def _undamped_peak(L, ol: Spectrum, i, at) -> Peak:
@@ -1228,4 +1300,20 @@ def loop_margins(open_loop_system: System, loop, closure_sign: float = +1,
     if open_loop_system.n_inputs == 3:
         res.axis = {v: k for k, v in AXIS_LOOPS.items()}[i + 1]
     res.closure_sign = int(closure_sign)
+    res.convention = loop_convention(open_loop_system, i, closure_sign)
     return res
+
+
+def loop_convention(open_loop_system: System, i: int, closure_sign: float) -> str:
+    """:attr:`Margins.convention` of loop ``i`` (0-based) opened at its break.
+
+    ``"loop 3 (label) opened, loops 1, 2 closed with u = +y; margins of L =
+    -G (negative feedback, closed loop 1 + L = 0)"``; a single-loop system
+    has no other loops to close.
+    """
+    s = "+" if closure_sign > 0 else "-"
+    others = [str(k + 1) for k in range(open_loop_system.n_inputs) if k != i]
+    closed = (f"loop{'s' if len(others) > 1 else ''} {', '.join(others)} closed with u = {s}y"
+              if others else f"the loop closes with u = {s}y")
+    return (f"loop {i + 1} ({open_loop_system.inputs[i]}) opened, {closed}; margins of "
+            f"L = {'-' if closure_sign > 0 else '+'}G (negative feedback, closed loop 1 + L = 0)")

@@ -279,11 +279,19 @@ def _phase(i, b, m) -> Check:
         return Check(f"phase_margin[{i}]", req, True, None, need, "no gain crossover in the band")
     bad = [g for g in items if abs(g.phase_margin_deg) < need]
     worst = min(items, key=lambda g: abs(g.phase_margin_deg))
-    detail = f"worst {worst.phase_margin_deg:+.2f} deg at {frequency_text(worst.frequency)}"
+    detail = f"worst {_pm(worst)} at {frequency_text(worst.frequency)}"
     if bad:
         detail += "; violated at " + ", ".join(
-            f"{g.phase_margin_deg:+.2f} deg at {frequency_text(g.frequency)}" for g in bad)
+            f"{_pm(g)} at {frequency_text(g.frequency)}" for g in bad)
     return Check(f"phase_margin[{i}]", req, not bad, worst.phase_margin_deg, need, detail)
+
+
+def _pm(g) -> str:
+    """A crossover's phase margin with the direction of the phase change that
+    reaches -180 deg: ``"35.04 deg lead (PM -35.04)"``."""
+    from .margins import pm_text
+
+    return f"{pm_text(g.phase_margin_deg, '.2f')} (PM {g.phase_margin_deg:+.2f})"
 
 
 def _closed(limit, m) -> Check:
