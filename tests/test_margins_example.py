@@ -211,21 +211,54 @@ def test_shipped_requirements_verdicts_agree_with_the_sweep(example):
 @pytest.mark.parametrize("t, loop", CASES)
 def test_peaks_are_resonances_of_their_eigenvalues(example, t, loop):
     """Each reported peak: its eigenvalue is one of numpy's (of the opened loop),
-    the peak lies in that mode's resonance band, |L| there matches a dense
-    solve, and the state labels name slosh peaks slosh and flex peaks flex."""
+    the peak lies within three half-power bandwidths (6 |Re l|) of that mode,
+    no mode has two peaks, |L| there matches a dense solve, and the state
+    labels name slosh peaks slosh and flex peaks flex."""
     ol, m, _, _, _ = analysed(example, t, loop)
     i = LOOPS.index(loop)
     ev = np.linalg.eigvals(gain_sweep.multiloop_closed_loop(ol.A, ol.B, ol.C, ol.D, i, 0.0))
     if not m.peaks:
         return
     Lp = dense_loop_response(ol, i, np.array([p.frequency for p in m.peaks]))
+    modes = [int(np.argmin(np.abs(ev - p.mode_eigenvalue))) for p in m.peaks]
+    assert len(set(modes)) == len(modes), f"T{t} {loop}: a mode tags two peaks"
     for p, l in zip(m.peaks, Lp):
         lam = p.mode_eigenvalue
         assert np.min(np.abs(ev - lam)) <= 1e-6 * abs(lam)
-        assert abs(p.frequency - lam.imag) <= 20 * abs(lam.real)
+        assert abs(p.frequency - lam.imag) <= 6 * abs(lam.real)
         assert p.magnitude_db == pytest.approx(20 * np.log10(abs(l)), abs=1e-6)
         if p.mode_class in ("slosh", "flex"):
             assert p.mode_class in p.mode_state.lower()
+
+
+def test_t82_yaw_hump_is_not_the_lh2_slosh_peak(example):
+    """Issue 23 item 3.  T82 yaw has three maxima of |L| between 2 and 4 rad/s
+    (a dense numpy solve): 2.245 rad/s below the yaw notch's zero near
+    2.97 rad/s, 3.185 rad/s at the LH2 slosh mode (-0.092+3.145j) and 3.486 rad/s
+    above the LOX slosh mode (-0.061+3.260j).  The first lies 0.9 rad/s, ten
+    half-bandwidths |Re l|, from the nearest lightly damped eigenvalue (numpy):
+    a maximum, not a resonance.  The other two are the resonances of two
+    different modes, each tagged once."""
+    ol, m, _, _, _ = analysed(example, 82, "yaw")
+    w = np.linspace(2.0, 4.0, 20001)
+    mag = np.abs(dense_loop_response(ol, 2, w))
+    k = np.flatnonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] > mag[2:])) + 1
+    dense = w[k]
+    np.testing.assert_allclose(dense, [2.2446, 3.1847, 3.4863], atol=2e-4)
+    ev = np.linalg.eigvals(gain_sweep.multiloop_closed_loop(ol.A, ol.B, ol.C, ol.D, 2, 0.0))
+    light = ev[(ev.imag > 0) & (-ev.real <= 0.2 * np.abs(ev)) & (np.abs(ev) < 10)]
+    nearest = light[np.argmin(np.abs(dense[0] - light.imag))]
+    assert abs(dense[0] - nearest.imag) > 6 * abs(nearest.real)      # 9.8 |Re l| away
+    # flixpy: the 2.245 rad/s maximum is a maximum, untagged; one peak per slosh mode
+    assert any(abs(g.frequency - dense[0]) < 2e-4 for g in m.gain_maxima)
+    band = [p for p in m.peaks if 2.0 < p.frequency < 4.0]
+    np.testing.assert_allclose([p.frequency for p in band], dense[1:], atol=2e-4)
+    got = [complex(p.mode_eigenvalue) for p in band]
+    for g, want in zip(got, [-0.0922 + 3.1453j, -0.0609 + 3.2602j]):
+        assert abs(g - want) < 1e-3
+        assert np.min(np.abs(light - g)) <= 1e-6 * abs(g)
+    assert [p.mode_class for p in band] == ["slosh", "slosh"]
+    assert "LH2" in band[0].mode_state and "LOX" in band[1].mode_state
 
 
 LATERAL = [(t, loop) for t in CONDITIONS for loop in ("roll", "yaw")]
