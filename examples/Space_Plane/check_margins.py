@@ -10,7 +10,8 @@ as in the seed's Figure 7.1/7.2) it computes the margins of "Open-Loop System at
 ``flixpy.analysis.margins.loop_margins`` (negative-feedback convention) and the closed-loop modes
 of "Closed-Loop Simulation System at T=<n> sec", and prints one row per loop:
 
-* PM: the smallest |phase margin| of the rigid-body / slosh gain crossovers (below 8 rad/s);
+* PM: the smallest |phase margin| of the rigid-body / slosh gain crossovers (below 8 rad/s),
+  'lead' when that crossing sits beyond -180 deg (PM < 0: extra phase lead reaches -180 deg);
 * GM high: the smallest gain-increase margin (dB) below 8 rad/s;
 * GM low: the gain-reduction margin closest to 0 dB (conditionally stable loops), '-' if none;
 * flex: the worst flex-mode peak margin (peak |L| in dB, negative = gain-stabilized; a phase-
@@ -72,7 +73,9 @@ def judge(m, loop):
     miss = []
     rb_gx = [g for g in m.gain_crossovers if g.frequency < W_RIGID]
     rb_px = [p for p in m.phase_crossovers if p.frequency is not None and p.frequency < W_RIGID]
-    pm = min((abs(g.phase_margin_deg) for g in rb_gx), default=None)
+    worst = min(rb_gx, key=lambda g: abs(g.phase_margin_deg), default=None)
+    pm = None if worst is None else abs(worst.phase_margin_deg)
+    pm_lead = worst is not None and worst.phase_margin_direction == "lead"
     gmh = min((p.gain_margin_db for p in rb_px if p.kind == "gain increase"), default=None)
     gml = max((p.gain_margin_db for p in rb_px if p.kind == "gain reduction"), default=None)
     for g in rb_gx:
@@ -118,7 +121,7 @@ def judge(m, loop):
                     miss.append(f"slosh peak {k.magnitude_db:.2f} dB, {pdist:.1f} deg from -180 "
                                 f"at {k.frequency:.3g} rad/s")
     alpha = m.disk.alpha if m.disk else 0.0
-    return dict(pm=pm, gm_high=gmh, gm_low=gml, flex_peak_db=worst_flex, flex1_phase=phase_flex1,
+    return dict(pm=pm, pm_lead=pm_lead, gm_high=gmh, gm_low=gml, flex_peak_db=worst_flex, flex1_phase=phase_flex1,
                 slosh=slosh, disk=alpha,
                 disk_db=(m.disk.gain_high_db if m.disk else None)), miss
 
@@ -138,7 +141,7 @@ def main(argv=None) -> int:
     root = Path(a.folder)
     omega = default_grid() if a.grid == 44000 else np.logspace(-3, 3, a.grid)
     allmiss, out, md = [], {}, []
-    print(f"{'case':>5} {'loop':>5} | {'PM deg':>7} {'GMhi dB':>8} {'GMlo dB':>8} | {'flex dB':>8} "
+    print(f"{'case':>5} {'loop':>5} | {'PM deg':>9} {'GMhi dB':>8} {'GMlo dB':>8} | {'flex dB':>8} "
           f"{'slosh':>16} | {'disk a':>6} {'(+-dB)':>7} | closed loop")
     for t in CONDITIONS:
         h5 = root / "Analysis_Models" / f"T{t}" / f"Space_Plane_T{t}.h5"
@@ -164,10 +167,11 @@ def main(argv=None) -> int:
                   (f" P{row['flex1_phase']:.0f}" if row["flex1_phase"] is not None else ""))
             sl = " ".join(f"{k}{v:.0f}" for k, v in row["slosh"]) or "-"
             cl = (f"maxRe {max_re:.4f}, flex zeta>={min(flex_z):.4f}" if i == 0 else "")
-            print(f"{'T' + str(t):>5} {lp:>5} | {fmt(row['pm'], '7.1f'):>7} {fmt(row['gm_high'], '8.1f'):>8} "
+            pm = fmt(row["pm"], ".1f") + (" lead" if row["pm_lead"] else "")
+            print(f"{'T' + str(t):>5} {lp:>5} | {pm:>9} {fmt(row['gm_high'], '8.1f'):>8} "
                   f"{fmt(row['gm_low'], '8.1f'):>8} | {fl:>8} {sl:>16} | {row['disk']:6.3f} "
                   f"{fmt(row['disk_db'], '7.1f'):>7} | {cl}")
-            md.append(f"| T{t} | {lp} | {fmt(row['pm'], '.1f')} | {fmt(row['gm_high'], '.1f')} | "
+            md.append(f"| T{t} | {lp} | {pm} | {fmt(row['gm_high'], '.1f')} | "
                       f"{fmt(row['gm_low'], '.1f')} | {fl} | {sl} | {row['disk']:.2f} (±{fmt(row['disk_db'], '.1f')} dB) | "
                       f"{f'{max_re:.4f} / {min(flex_z):.4f}' if i == 0 else ''} |")
             allmiss += [f"T{t} {lp}: {s}" for s in miss]
