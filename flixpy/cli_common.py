@@ -26,7 +26,7 @@ from .errors import FlixpyError
 from .limits import MAX_FREQUENCIES
 
 __all__ = ["log", "Sign", "FiniteFloat", "Positive", "OutputFile", "SYSTEMS", "TITLE", "frequency_grid",
-           "closure_option", "require_option", "grid", "check_output", "write_output", "csv_text", "OUT_HINT",
+           "closure_option", "closure_given", "require_option", "grid", "check_output", "write_output", "csv_text", "OUT_HINT",
            "PLOT_SUFFIXES", "LOOP_HINT"]
 
 
@@ -112,6 +112,17 @@ def require_option(help: str):
 closure_option = click.option(
     "--closure", type=Sign(), default="+1", show_default=True,
     help="Sign of the unity feedback closing the loops (Flixan open-loop systems: +1, u = +y).")
+
+
+def closure_given() -> bool:
+    """Whether ``--closure`` was given (on the command line or in the
+    environment) rather than left at its default.  A single-loop system is
+    then G across the loop break, closed by ``u = closure * y``; without it,
+    the loop transfer L itself."""
+    from click.core import ParameterSource
+
+    source = click.get_current_context().get_parameter_source("closure")
+    return source in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)
 
 
 def frequency_grid(f):

@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from .cli_common import (LOOP_HINT, PLOT_SUFFIXES, SYSTEMS, TITLE, OutputFile, check_output,
-                         csv_text, frequency_grid, grid, log, write_output)
+                         closure_given, csv_text, frequency_grid, grid, log, write_output)
 from .errors import FlixpyError
 
 __all__ = ["freq"]
@@ -78,7 +78,8 @@ def freq(systems, title, loop, n_grid, wmin, wmax, closure, out, plot, nichols, 
     input.  --loop opens one loop (1-based number, roll/pitch/yaw or an
     input label); the other loops are closed with u = CLOSURE * y (Flixan:
     +1, the flight control system carries the minus signs).  Without
-    --loop the system must be SISO and is taken as it is.
+    --loop the system must be SISO and is taken as the loop transfer L
+    itself, or with --closure as G across the loop break (as --loop 1).
 
     The response written is the loop transfer in the negative-feedback
     convention, L = -CLOSURE * G (critical point -180 deg, 0 dB, the one the
@@ -99,6 +100,8 @@ def freq(systems, title, loop, n_grid, wmin, wmax, closure, out, plot, nichols, 
         if p is not None:
             check_output(p)
     lp = loop.strip() if loop else None      # a number or a label: analysis.loops.loop_index
+    if lp is None and sys_.n_inputs == 1 and sys_.n_outputs == 1 and closure_given():
+        lp = "1"                             # an explicit --closure: the system is G, not L
     if lp is None and (sys_.n_inputs != 1 or sys_.n_outputs != 1):
         raise FlixpyError(f"system '{sys_.title}' has {sys_.n_inputs} inputs and "
                           f"{sys_.n_outputs} outputs: choose the loop to open{LOOP_HINT}")
@@ -109,7 +112,9 @@ def freq(systems, title, loop, n_grid, wmin, wmax, closure, out, plot, nichols, 
     L, h = loop_response(sys_, lp, closure, w, raw=raw)
     label = L.inputs[0] if lp is not None else sys_.title
     meta = {"system": sys_.title, "transfer": L.title, "loop": str(lp) if lp is not None else "",
-            "closure_sign": closure, "convention": "G (raw)" if raw else "L = -closure_sign * G"}
+            "closure_sign": closure,
+            "convention": ("the system is L" if lp is None
+                           else "G (raw)" if raw else "L = -closure_sign * G")}
     if out is None:
         from .analysis.plots import magnitude_db
         _freq_csv(sys.stdout, w, h, magnitude_db(h), _phase(h))

@@ -6,19 +6,11 @@ import json
 import sys
 import click
 
-from .cli_common import LOOP_HINT, SYSTEMS, TITLE, frequency_grid, grid, log, require_option
+from .cli_common import (LOOP_HINT, SYSTEMS, TITLE, closure_given, frequency_grid, grid, log,
+                         require_option)
 from .errors import FlixpyError
 
 __all__ = ["margins"]
-
-
-def _given(ctx: click.Context, name: str) -> bool:
-    """Whether option ``name`` was given (on the command line or in the
-    environment), not left at its default."""
-    from click.core import ParameterSource
-
-    return ctx.get_parameter_source(name) in (ParameterSource.COMMANDLINE,
-                                              ParameterSource.ENVIRONMENT)
 
 
 @click.command()
@@ -80,7 +72,7 @@ def margins(systems, title, loops, all_loops, as_json, n_grid, wmin, wmax, closu
     elif sys_.n_inputs != 1 or sys_.n_outputs != 1:
         raise FlixpyError(f"system '{sys_.title}' has {sys_.n_inputs} inputs and "
                           f"{sys_.n_outputs} outputs: choose the loops{LOOP_HINT}")
-    elif _given(click.get_current_context(), "closure"):
+    elif closure_given():
         todo = [1]               # an explicit --closure: the system is G across the break
     else:
         todo = [None]            # the documented default: the system is L itself

@@ -116,3 +116,13 @@ def test_phase_margin_direction_against_closed_form(k, direction):
     assert c.value == pytest.approx(pm, abs=1e-8)
     assert f"worst {abs(pm):.2f} deg {direction} (PM {pm:+.2f})" in c.detail
     assert c.passed is False and f"violated at {abs(pm):.2f} deg {direction}" in c.detail
+
+
+def test_freq_honours_an_explicit_closure_on_a_single_loop_system(capsys, siso_file):
+    w = np.logspace(-3, 3, 50)
+    G = 4.0 / (1j * w + 1.0) ** 3
+    for extra, want in (((), G), (("--closure", "-1"), G), (("--closure", "+1"), -G)):
+        code, out, err = run_cli(capsys, "freq", siso_file, TITLE, "--grid", 50, *extra)
+        assert code == 0, err
+        data = np.array([row.split(",") for row in out.splitlines()[1:]], dtype=float)
+        np.testing.assert_allclose(data[:, 3] + 1j * data[:, 4], want, rtol=1e-9, atol=1e-14)
