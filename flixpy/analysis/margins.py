@@ -6,8 +6,9 @@ how Flixan's positive ``+I`` closure maps onto it) and reports, like
 MATLAB's ``allmargin``, over the whole frequency axis ``0 <= w <= inf``:
 
 * every gain crossover (``|L| = 1``) with its phase margin (the signed
-  distance of the phase from the nearest odd multiple of -180 deg) and its
-  delay margin;
+  distance of the phase from the nearest odd multiple of -180 deg; its
+  sign is the direction, lag or lead, of the phase change that reaches
+  -180 deg) and its delay margin;
 * every phase crossover (``L`` real and negative) with its gain margin,
   including the ends of the Nyquist plot ``w = 0`` (``L(0) < 0``, no pole at
   the origin) and ``w = inf`` (``D < 0``): gain-reduction margins
@@ -15,9 +16,10 @@ MATLAB's ``allmargin``, over the whole frequency axis ``0 <= w <= inf``:
   with the change of the number of unstable closed-loop poles when the loop
   gain rises through it;
 * the resonance peaks of ``|L|`` (slosh, flex) with the eigenvalue that
-  produces each (largest modal curvature term ``|R_i| / |jw - l_i|^3``, at
-  least half of L's own curvature there) and its class (rigid / aero / slosh / flex / actuator / control) from the
-  state labels; every local maximum of ``|L|`` (``gain_maxima``, broad humps
+  produces each (largest modal curvature term ``|R_i| / |jw - l_i|^3``,
+  within three half-power bandwidths of the mode and at least the curvature
+  of the rest of L there; one peak per mode) and its class (rigid / aero /
+  slosh / flex / actuator / control) from the state labels; every local maximum of ``|L|`` (``gain_maxima``, broad humps
   too), from which :meth:`Margins.largest_gain` finds the largest ``|L|``
   over a band;
 * the balanced (skew 0) disk margin and the vector margin ``min |1 + L|``;
@@ -264,7 +266,8 @@ class Margins:
     of the phase change that reaches -180 deg: :func:`pm_direction`),
     ``delay_margin``/``delay_margin_frequency`` (smallest delay margin).
     ``convention`` says how L was formed from the system (the system is L
-    itself, or ``L = -closure_sign * G`` of a loop opened at its break).  ``omega_min``/``omega_max`` are the given grid's ends,
+    itself, or ``L = -closure_sign * G`` of a loop opened at its break).
+    ``omega_min``/``omega_max`` are the given grid's ends,
     ``search_min``/``search_max`` the frequencies actually searched.
     ``gain_maxima`` holds every local maximum of ``|L|`` searched (the
     ``peaks`` are those a lightly damped mode produces), ``transfer`` the
@@ -931,8 +934,8 @@ def _peaks(L, ol: Spectrum, at, maxima, res):
     * it lies within PEAK_BAND half-bandwidths ``|Re l|`` of the mode, and
     * the mode's modal term (with its conjugate, and with any light
       eigenvalue within ``|Re l| / 2`` of it: a nearly defective cluster,
-      whose residues are huge and cancel, counts as one mode) makes at least as
-      much of the curvature ``d^2 L / dw^2`` there as the rest of the loop,
+      whose residues are huge and cancel, counts as one mode) makes at least
+      as much of the curvature ``d^2 L / dw^2`` there as the rest of the loop,
       ``L'' - term''`` (``L''`` a second difference on the exact response).
       The rest is taken from L itself, not from the other residues, so a
       nearly defective cluster elsewhere cannot outweigh the mode.
