@@ -146,3 +146,11 @@ def test_report_of_empty_folder_is_an_error(tmp_path):
 
     with pytest.raises(FlixpyError, match="no systems titled"):
         write_report(tmp_path, tmp_path / "r.html", FAST)
+
+
+def test_report_cells_say_the_phase_margin_direction():
+    # issue 23 item 6: a negative PM is extra LEAD; the report's cells say so, not a bare -35.0
+    from flixpy.analysis.report import _pm_at
+    assert _pm_at(-35.04, 4.233) == "35.0 deg lead @ 4.233"
+    assert _pm_at(27.14, 1.0) == "27.1 deg lag @ 1"
+    assert _pm_at(None, 1.0) == "&ndash;"

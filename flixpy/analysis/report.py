@@ -47,6 +47,7 @@ from ..transaction import Transaction, check_folder
 from . import plots
 from .dispersion_plots import report_section as dispersion_section
 from .dispersion_results import is_results_file
+from .margins import pm_text
 from .loops import loop_name, loop_response
 from .sim import (is_angle_label, label_in_degrees, modes, pulse, simulate_many, stability, step,
                   time_grid)
@@ -570,6 +571,13 @@ def _at(v, w, spec=".2f"):
     return f"{format(v, spec)} @ {w:.4g}"
 
 
+def _pm_at(pm_deg, w):
+    """A phase margin cell: its size, its direction (lag/lead, :func:`pm_text`) and frequency."""
+    if pm_deg is None:
+        return "&ndash;"
+    return f"{_e(pm_text(pm_deg, '.1f'))} @ {w:.4g}"
+
+
 def _img(b64, alt):
     return f'<img alt="{_e(alt)}" src="data:image/svg+xml;base64,{b64}">'
 
@@ -585,7 +593,7 @@ def _margins_table(res: ConditionResult) -> str:
     req = bool(res.checks)
     rows = ["<table class='margins'><tr><th class='l'>loop</th><th class='l'>input</th>"
             "<th>GM increase (dB @ rad/s)</th><th>GM reduction (dB @ rad/s)</th>"
-            "<th>PM (deg @ rad/s)</th><th>delay margin (s)</th>"
+            "<th>PM (deg lag/lead @ rad/s)</th><th>delay margin (s)</th>"
             "<th>disk margin (&plusmn;dB, &plusmn;deg)</th>"
             "<th>gain / phase crossovers</th><th>loop closed</th>"
             + ("<th>requirements</th>" if req else "") + "</tr>"]
@@ -604,7 +612,7 @@ def _margins_table(res: ConditionResult) -> str:
         rows.append(f"<tr><td class='l'>{_e(name)}</td><td class='l'>{_e(m.loop_name)}</td>"
                     f"<td>{_at(m.gm_high_db, m.gm_high_frequency)}</td>"
                     f"<td>{_at(m.gm_low_db, m.gm_low_frequency)}</td>"
-                    f"<td>{_at(m.pm_deg, m.pm_frequency, '.1f')}</td>"
+                    f"<td>{_pm_at(m.pm_deg, m.pm_frequency)}</td>"
                     f"<td>{_num(m.delay_margin, '.3g')}</td><td>{disk}</td>"
                     f"<td>{len(m.gain_crossovers)} / {len(m.phase_crossovers)}</td>"
                     f"<td>{st}</td>{cell}</tr>")
@@ -717,7 +725,7 @@ def _trajectory_table(results) -> str:
     req = any(r.checks for r in results)
     rows = ["<table class='trajectory'><tr><th class='l'>condition</th>"
             "<th>min GM increase (dB, loop)</th><th>worst GM reduction (dB, loop)</th>"
-            "<th>min |PM| (deg, loop)</th><th>least damping &zeta; (at &omega;, rad/s)</th>"
+            "<th>min |PM| (deg lag/lead, loop)</th><th>least damping &zeta; (at &omega;, rad/s)</th>"
             "<th>closed loop</th>" + ("<th>requirements</th>" if req else "") + "</tr>"]
     for r in results:
         def pick(attr, key):
@@ -729,7 +737,11 @@ def _trajectory_table(results) -> str:
             return f"{v:.2f} ({_e(name)})"
         gm_hi = pick("gm_high_db", lambda v: v)
         gm_lo = pick("gm_low_db", lambda v: -v)          # the reduction closest to 0 dB
-        pm = pick("pm_deg", abs)
+        pms = [(m.pm_deg, name) for name, m in r.margins if m.pm_deg is not None]
+        pm = "&ndash;"
+        if pms:                                          # the smallest |PM|, with its direction
+            v, name = min(pms, key=lambda x: abs(x[0]))
+            pm = f"{_e(pm_text(v, '.2f'))} ({_e(name)})"
         md = f"{r.modes[0].damping:.4f} ({r.modes[0].frequency_rad_s:.3g})" if r.modes else "&ndash;"
         st = "&ndash;" if r.stability is None else _verdict_html(r.stability.verdict)
         cell = ""
