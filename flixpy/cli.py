@@ -18,8 +18,14 @@ Exit status:
       argument that does not exist, an option value of the wrong type,
       range or format (``--grid 1``, ``--closure 2``, ``--dt 0``,
       ``--step 2=abc``, ``--out x.txt``), options that exclude each other
-130   interrupted (Ctrl-C)
+130   interrupted (Ctrl-C, SIGINT)
+143   terminated (SIGTERM)
 ====  ======================================================================
+
+An interrupted or terminated command stops as a failed one does (its
+outputs as they were before it), except ``dispersions``, which keeps the
+cases that have finished in its results file (``--resume`` runs the
+others).
 
 Commands
 --------
@@ -96,7 +102,8 @@ def cli():
 
     Exit status: 0 done; 1 a problem in the files (one line: flixpy: error:
     FILE:LINE: ...), or diff found differences, or a requirement FAILs; 2 a
-    wrong command line (unknown option, bad option value); 130 interrupted.
+    wrong command line (unknown option, bad option value); 130 interrupted
+    (Ctrl-C); 143 terminated (SIGTERM).
     """
 
 
@@ -129,6 +136,25 @@ def _streams() -> None:
 _default_showwarning = None
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, as Ctrl-C raises KeyboardInterrupt: the
+    command stops the same way (a dispersion run keeps its finished cases), and the
+    exit status is 128 + 15."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
+def _interrupted(exc: BaseException) -> None:
+    """Exit 130 (Ctrl-C) or 143 (SIGTERM)."""
+    if isinstance(exc, Terminated):
+        click.echo("flixpy: terminated", err=True)
+        sys.exit(143)
+    click.echo("flixpy: interrupted", err=True)
+    sys.exit(130)
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     from .errors import FlixpyWarning
 
@@ -154,9 +180,27 @@ def main(argv=None):
     if warnings.showwarning is not _show_warning:
         _default_showwarning = warnings.showwarning
         warnings.showwarning = _show_warning
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        _main(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv):
     try:
         cli.main(args=argv, prog_name="flixpy", standalone_mode=False)
-    except click.exceptions.Abort:
+    except click.exceptions.Abort as exc:
+        # click turns a KeyboardInterrupt (Ctrl-C) inside a command into Abort
+        cause = exc.__cause__ or exc.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            _interrupted(cause)
         click.echo("flixpy: aborted", err=True)
         sys.exit(1)
     except click.ClickException as exc:   # usage errors: exit 2
@@ -165,9 +209,8 @@ def main(argv=None):
     except FlixpyError as exc:
         click.echo(f"flixpy: error: {exc}", err=True)
         sys.exit(1)
-    except KeyboardInterrupt:
-        click.echo("flixpy: interrupted", err=True)
-        sys.exit(130)
+    except KeyboardInterrupt as exc:
+        _interrupted(exc)
     except Exception as exc:   # never a traceback for users
         if os.environ.get("FLIXPY_DEBUG"):
             raise

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 from pathlib import Path
 
 import click
@@ -18,32 +19,67 @@ from .cli_common import OutputFile, check_output, log, require_option
 from .errors import FlixpyError
 from .limits import MAX_CASES, MAX_FREQUENCIES
 
-__all__ = ["dispersions", "Progress"]
+__all__ = ["dispersions", "Progress", "RecentRate"]
+
+
+class RecentRate:
+    """The rate of the last cases, for the time left: the cases finished over the time
+    between the oldest and the newest of the last ``window`` results.
+
+    The time before the first result (the workers starting, a slow first case) and the
+    rate of long ago (a machine that was busier, a cluster that has grown) do not count:
+    an average since the start said "ETA 835m30s" after the first case.
+
+    Parameters
+    ----------
+    window : int
+        How many of the last results are kept.
+    """
+
+    def __init__(self, window: int = 50):
+        self.samples: deque = deque(maxlen=max(2, int(window)))
+
+    def add(self, done: int, t: float) -> None:
+        """``done`` cases finished at time ``t`` (seconds, any origin)."""
+        self.samples.append((done, t))
+
+    @property
+    def rate(self) -> float:
+        """Cases per second (0: not known yet)."""
+        if len(self.samples) < 2:
+            return 0.0
+        (d0, t0), (d1, t1) = self.samples[0], self.samples[-1]
+        return (d1 - d0) / (t1 - t0) if t1 > t0 and d1 > d0 else 0.0
+
+    def left(self, done: int, total: int) -> float:
+        """Seconds until ``total`` (inf: not known yet)."""
+        r = self.rate
+        return max(total - done, 0) / r if r > 0 else math.inf
 
 
 class Progress:
-    """Cases done, rate and time left, on stderr: one line redrawn on a
-    terminal, a line every tenth of the run (or 30 s) otherwise."""
+    """Cases done, rate and time left (:class:`RecentRate`), on stderr: one line
+    redrawn on a terminal, a line every tenth of the run (or 30 s) otherwise."""
 
-    def __init__(self, total: int, stream=None, quiet: bool = False):
-        self.total, self.quiet = total, quiet
+    def __init__(self, total: int, stream=None, quiet: bool = False, clock=time.perf_counter):
+        self.total, self.quiet, self.clock = total, quiet, clock
         self.stream = stream or sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.t0 = time.perf_counter()
+        self.recent = RecentRate()
         self.last_shown, self.last_step = 0.0, -1
 
     def line(self, done: int) -> str:
-        dt = time.perf_counter() - self.t0
-        rate = done / dt if dt > 0 else 0.0
-        left = (self.total - done) / rate if rate > 0 else math.inf
+        rate = self.recent.rate
+        left = self.recent.left(done, self.total)
         eta = "-" if not math.isfinite(left) else f"{int(left // 60)}m{int(left % 60):02d}s"
         return (f"dispersions: {done}/{self.total} cases ({100.0 * done / max(self.total, 1):.0f} %), "
                 f"{rate:.2f} cases/s, ETA {eta}")
 
     def __call__(self, done: int, total: int) -> None:
+        now = self.clock()
+        self.recent.add(done, now)
         if self.quiet:
             return
-        now = time.perf_counter()
         if self.tty:
             if now - self.last_shown >= 0.25 or done == total:
                 self.stream.write("\r" + self.line(done) + ("\n" if done == total else ""))
@@ -58,6 +94,23 @@ class Progress:
 
 def _default(path: Path, suffix: str) -> Path:
     return path.with_name(path.stem + suffix)
+
+
+def _interrupted(out: Path):
+    """(cases done, cases) of an interrupted run's results file at ``out``; None otherwise."""
+    from .analysis.dispersion_results import is_results_file
+
+    if not out.is_file() or not is_results_file(out):
+        return None
+    import h5py
+
+    try:
+        with h5py.File(out, "r") as f:
+            if bool(f.attrs.get("complete", True)):
+                return None
+            return int(f.attrs.get("cases_run", 0)), int(f.attrs.get("n_cases", 0))
+    except OSError:
+        return None
 
 
 def _executor(workers, scheduler):
@@ -119,9 +172,12 @@ def _one_case(job, k, systems, quiet):
               help="Rebuild and analyse case K only, and write its systems file.")
 @click.option("--systems", "-s", type=OutputFile((".h5", ".qdr"), "systems file"), metavar="FILE",
               help="With --case: the systems file to write (.h5 or .Qdr); default FILE_caseK.h5.")
+@click.option("--resume", is_flag=True,
+              help="Keep the finished cases of the results file (an interrupted run of the same "
+                   "file, cases and seed) and run only the others.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_grid, out, plots,
-                no_plots, case, systems, quiet):
+                no_plots, case, systems, resume, quiet):
     """Monte Carlo and vertex cases of a DISPERSION ANALYSIS dataset.
 
     Rebuilds the system the dataset names for every case with the dispersed
@@ -131,16 +187,20 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
     requirement, the pass fraction and the order-statistics statement it
     supports, the worst cases and the parameter that drives each margin most.
     Case k draws from its own random stream, so the results do not depend on
-    the workers.  Exit status 1 when some case fails a requirement.
-    See docs/dispersions.md.
+    the workers.  Ctrl-C keeps the finished cases in the results file (exit
+    status 130); --resume runs the others.  Exit status 1 when some case
+    fails a requirement.  See docs/dispersions.md.
     """
     from .analysis.dispersion_results import read_results
     from .analysis.dispersion_stats import summarize, summary_text
     from .dispersion.engine import load_job
-    from .dispersion.run import run
+    from .dispersion.executors import WorkersLost
+    from .dispersion.run import check_resumable, run
 
     if systems is not None and case is None:
         raise click.UsageError("--systems needs --case")
+    if resume and case is not None:
+        raise click.UsageError("--resume and --case exclude each other (--case writes no results file)")
     if workers and scheduler:
         raise click.UsageError("--workers and --scheduler exclude each other (the cluster has its "
                                "own workers)")
@@ -156,14 +216,31 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
     if plots is not None and not no_plots and not plots.is_dir() and not plots.parent.is_dir():
         raise FlixpyError(f"--plots {plots}: cannot create this folder: {plots.parent} "
                           "does not exist")
+    hint = (" (give the same file, --cases, --seed, --grid and --require, or run without "
+            "--resume to start again)")
+    if resume:
+        check_resumable(job, out, hint)
+    before = _interrupted(out)
+    if before and not resume:
+        log(f"dispersions: {out} holds an interrupted run ({before[0]} of {before[1]} cases); "
+            "running every case again (--resume runs only the missing ones)")
     executor = _executor(workers, scheduler)
     if not quiet:
         log(f"dispersions: {job.n_cases} cases of {job.system} ({len(job.plan.lines)} parameters, "
             f"{len(job.loops)} loops) on {executor.workers} {'Dask' if scheduler else 'local'} workers")
     try:
-        stats = run(job, out, executor, progress=Progress(job.n_cases, quiet=quiet))
+        stats = run(job, out, executor, progress=Progress(job.n_cases, quiet=quiet),
+                    resume=resume, notice=lambda message: log(f"dispersions: {message}"),
+                    hint=hint)
+    except (KeyboardInterrupt, WorkersLost):
+        if _interrupted(out):
+            log(f"dispersions: 'flixpy dispersions {file} --resume' with the same options runs "
+                "the other cases")
+        raise
     finally:
         executor.close()
+    if stats.kept and not stats.cases and not quiet:
+        log(f"dispersions: {out} already holds every case; nothing to run")
     if stats.grid_check:
         log(f"dispersions: warning: on the {len(job.omega)}-point grid the nominal case's margins "
             "differ from the default grid's: " + "; ".join(stats.grid_check) + " (use a finer --grid)")
@@ -182,7 +259,7 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
 
         for p in write_plots(res, plots or file.parent, prefix=file.stem):
             click.echo(str(p))
-    if not quiet:
+    if not quiet and stats.cases:
         log("dispersions: " + stats.text())
     if any(r.failures for ls in loop_stats for r in ls.requirements):
         sys.exit(1)

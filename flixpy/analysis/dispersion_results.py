@@ -8,7 +8,10 @@ finish in, and the writer holds nothing but the open file.  Layout::
                         source, title, input, system, closure, condition, seed,
                         n_draws, n_corners, n_cases, target_probability,
                         target_confidence, requirements, requirements_text,
-                        dispersion_text, grid, flixpy_version, complete
+                        dispersion_text, grid, flixpy_version, input_sha256 (the
+                        input file's bytes), cases_run (cases with results), cases_failed,
+                        grid_check, lost_workers, restarts (summed over the sessions of a
+                        resumed run), complete (False: an interrupted run, resumable)
     /parameters         names, nominal, distribution, relative, low, high, sigma,
                         truncation (NaN: none), line       (one entry per parameter line)
     /loops              names                               (the loop labels)
@@ -26,6 +29,12 @@ finish in, and the writer holds nothing but the open file.  Layout::
     /nominal/...        the same arrays for the nominal case (one row per loop)
 
 A failed case has NaN margins and every requirement FAIL (0).
+
+The file a run leaves is written by :func:`write_canonical` from the file it
+streamed into: every group, dataset and attribute in name order, the rows in
+order, no timestamps.  It holds nothing of when, where or in what order the
+cases ran (no wall time, no worker count), so an interrupted run finished by
+a resumed one gives the same bytes as an uninterrupted run of the same cases.
 """
 
 from __future__ import annotations
@@ -38,7 +47,8 @@ import numpy as np
 
 from ..errors import FlixpyError
 
-__all__ = ["RESULTS_FORMAT", "ResultsWriter", "Results", "read_results", "is_results_file"]
+__all__ = ["RESULTS_FORMAT", "ResultsWriter", "Results", "read_results", "is_results_file",
+           "write_canonical", "done_cases"]
 
 RESULTS_FORMAT = "flixpy dispersion results"
 
@@ -152,10 +162,70 @@ class ResultsWriter:
         g["error"][sl] = [result.error] * nl
         g["done"][sl] = True
 
-    def finish(self, **attrs) -> None:
+    def take(self, other, cases) -> None:
+        """Copy the rows of ``cases`` (finished in ``other``, an open results file of
+        the same run) into this file."""
+        nl, g, src = self.nl, self.cases, other["cases"]
+        rows = np.sort(np.asarray(cases, np.int64))
+        if rows.size == 0:
+            return
+        # runs of consecutive cases, at most _BLOCK rows at a time
+        breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+        for run in np.split(rows, breaks):
+            for i in range(0, run.size, max(1, _BLOCK // nl)):
+                part = run[i:i + max(1, _BLOCK // nl)]
+                sl = slice(int(part[0]) * nl, (int(part[-1]) + 1) * nl)
+                for key in g:
+                    if g[key].size:
+                        g[key][sl] = src[key][sl]
+
+    def finish(self, complete: bool = True, **attrs) -> None:
         for k, v in attrs.items():
             self.f.attrs[k] = v
-        self.f.attrs["complete"] = True
+        self.f.attrs["complete"] = bool(complete)
+
+
+#: Rows copied at a time (:meth:`ResultsWriter.take`, :func:`write_canonical`).
+_BLOCK = 65536
+
+
+def write_canonical(src, dst) -> None:
+    """Write the results file ``src`` again as ``dst``, in a form that depends only on
+    its contents: groups, datasets and attributes created in name order, every dataset's
+    rows copied in order (block by block), no timestamps (see the module docstring)."""
+    h5py = _h5py()
+
+    def attrs(a, b):
+        for k in sorted(a.keys()):
+            b[k] = a[k]
+
+    def copy(a, b):
+        attrs(a.attrs, b.attrs)
+        for name in sorted(a.keys()):
+            obj = a[name]
+            if isinstance(obj, h5py.Group):
+                copy(obj, b.create_group(name))
+                continue
+            kw = dict(shape=obj.shape, dtype=obj.dtype, chunks=obj.chunks, track_times=False)
+            if h5py.check_string_dtype(obj.dtype) is None:
+                kw["fillvalue"] = obj.fillvalue
+            d = b.create_dataset(name, **kw)
+            if obj.shape and obj.size:
+                for i in range(0, obj.shape[0], _BLOCK):
+                    d[i:i + _BLOCK] = obj[i:i + _BLOCK]
+            elif obj.shape == ():
+                d[()] = obj[()]
+            attrs(obj.attrs, d.attrs)
+
+    with h5py.File(str(src), "r") as a, h5py.File(str(dst), "w") as b:
+        copy(a, b)
+
+
+def done_cases(f) -> np.ndarray:
+    """The case numbers whose rows an open results file holds (sorted)."""
+    nl = max(1, len(f["loops/names"]))
+    done = f["cases/done"][()].reshape(-1, nl)
+    return np.flatnonzero(done.all(axis=1))
 
 
 def _nan(v):

@@ -15,9 +15,21 @@ Two implementations:
   result yet -- so only the cases in flight are run again.
 * :class:`DaskExecutor` -- a ``dask.distributed.Client`` (a scheduler
   address, or a client made by the caller, e.g. on a ``LocalCluster``); the
-  job is scattered to every worker once.  Dask itself reruns the tasks of a
-  worker that dies; a task that killed ``distributed.scheduler.allowed-failures``
-  workers comes back as ``KilledWorker`` and is recorded as a failed case.
+  job is one task of the graph (computed on a worker, kept there, fetched by
+  the workers that need it, recomputed if the workers holding it are lost), so
+  a run can start on a cluster with no workers yet (an adaptive cluster grows
+  when it sees the queued cases).  Dask itself reruns the tasks of a worker
+  that dies; a task that killed ``distributed.scheduler.allowed-failures``
+  workers comes back as ``KilledWorker`` and is recorded as a failed case.  A
+  lost connection to the scheduler cancels every future: the job and the cases
+  without a result are submitted again (:data:`LOST_ATTEMPTS` times in a row
+  at most, then :class:`WorkersLost`).
+
+:func:`run_cases` keeps :data:`PER_WORKER` cases per worker thread in flight,
+counting the workers again as the results come back (a cluster's workers join
+and leave), and at least :attr:`CaseExecutor.min_in_flight`.  What it lost and
+restarted is counted on the executor (``lost_workers``, ``restarts``) and told
+to ``notice`` as it happens.
 
 Every worker pins BLAS/LAPACK to one thread (:func:`~flixpy.dispersion.engine.pin_threads`),
 and a run with one worker runs in one worker process too, so a case gives
@@ -29,6 +41,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import signal
 import time
 from collections import deque
 from typing import Callable, Iterator
@@ -36,10 +49,20 @@ from typing import Callable, Iterator
 from ..errors import FlixpyError
 
 __all__ = ["CaseExecutor", "LocalExecutor", "DaskExecutor", "run_cases", "default_workers",
-           "LOST_ATTEMPTS"]
+           "LOST_ATTEMPTS", "PER_WORKER", "WorkersLost"]
 
-#: A case whose worker was lost this many times is recorded as failed.
+#: A case whose worker was lost this many times is recorded as failed; a connection to
+#: the workers lost this many times in a row (no result in between) ends the run.
 LOST_ATTEMPTS = 3
+
+#: Cases in flight per worker thread (queued on the worker or the scheduler, or running).
+PER_WORKER = 4
+
+
+class WorkersLost(FlixpyError):
+    """The workers cannot be reached any more (the connection to the cluster is
+    lost, or the worker processes cannot be started): the run cannot go on,
+    but nothing is wrong with its files."""
 
 
 def default_workers() -> int:
@@ -54,6 +77,19 @@ class CaseExecutor:
     """The interface (see the module docstring)."""
 
     workers: int = 1
+    #: The fewest cases kept in flight, however few workers there are.
+    min_in_flight: int = PER_WORKER
+    #: Worker processes lost (each break of a local pool counts one; a Dask worker that
+    #: left the cluster without being retired counts one) and restarts (a new local pool,
+    #: the job submitted again after a lost connection).
+    lost_workers: int = 0
+    restarts: int = 0
+    #: Where what was lost is told (set by :func:`run_cases`).
+    notice: Callable[[str], None] = staticmethod(lambda message: None)
+
+    def capacity(self) -> int:
+        """Worker threads now (0: none yet); :func:`run_cases` asks after every result."""
+        return self.workers
 
     def start(self, fn: Callable, job) -> None:
         """Send ``fn`` and ``job`` to the workers, once."""
@@ -68,10 +104,18 @@ class CaseExecutor:
         timeout passed)."""
         raise NotImplementedError
 
-    def lost(self, exc: BaseException) -> bool:
-        """Whether ``exc`` (from ``future.result()``) means the case's worker
-        was lost, so that the case has to run again."""
-        return False
+    def lost(self, exc: BaseException) -> str:
+        """Whether ``exc`` (from ``future.result()``, ``submit`` or ``start``)
+        means that the case's worker was lost (``"worker"``: the case runs
+        again, at most :data:`LOST_ATTEMPTS` times) or the connection to every
+        worker (``"connection"``: every case without a result runs again);
+        ``""``: neither."""
+        return ""
+
+    def cancel(self, futures) -> None:
+        """Give up ``futures`` (the run ends before their results)."""
+        for fut in futures:
+            fut.cancel()
 
     def restart(self) -> None:
         """Make :meth:`submit` work again after a lost worker."""
@@ -108,6 +152,9 @@ def _install(fn, job):
 
     if not os.environ.get("FLIXPY_DEBUG"):
         warnings.simplefilter("ignore", RuntimeWarning)
+    # Ctrl-C reaches the whole process group: the run (in the parent) stops and keeps what
+    # has finished; a worker lets its case end rather than print a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     pin_threads()
     warm_up()
     _FN, _JOB = fn, job
@@ -127,6 +174,7 @@ class LocalExecutor(CaseExecutor):
         self._pool = None
         self._init = None
         self.restarts = 0
+        self.lost_workers = 0
 
     def start(self, fn, job):
         self._init = (fn, job)
@@ -145,11 +193,12 @@ class LocalExecutor(CaseExecutor):
         return done
 
     def lost(self, exc):
-        return isinstance(exc, cf.process.BrokenProcessPool)
+        return "worker" if isinstance(exc, cf.process.BrokenProcessPool) else ""
 
     def restart(self):
         old, self._pool = self._pool, self._new_pool()
         self.restarts += 1
+        self.lost_workers += 1
         old.shutdown(wait=False, cancel_futures=True)
 
     def worker_pids(self):
@@ -187,6 +236,11 @@ def _run_on_dask(fn, job, k):
         return fn(job, k)
 
 
+def _job_of(job):
+    """The job as a task's result: kept on the worker that computed it."""
+    return job
+
+
 class DaskExecutor(CaseExecutor):
     """The workers of a Dask distributed cluster.
 
@@ -199,6 +253,12 @@ class DaskExecutor(CaseExecutor):
         A client made by the caller (left open by :meth:`close`).
     """
 
+    #: An empty cluster (an adaptive one before it grows) still sees this many cases: an
+    #: adaptive cluster sizes itself on the work queued on its scheduler.
+    min_in_flight = 16
+    #: How often the workers are counted (seconds).
+    POLL = 0.5
+
     def __init__(self, address: str | None = None, client=None):
         distributed = _dask()
         self._own = client is None
@@ -208,20 +268,67 @@ class DaskExecutor(CaseExecutor):
             except (OSError, TimeoutError) as exc:
                 raise FlixpyError(f"{address}: cannot connect to the Dask scheduler ({exc})") from None
         self.client = client
+        self.address = address or getattr(getattr(client, "scheduler", None), "address", "") or ""
         self._distributed = distributed
         self._job = None
         self._fn = None
         self._run = 0
+        self.restarts = 0
+        self.lost_workers = 0
+        self._seen: dict[str, int] = {}          # worker address -> threads, since start
+        self._counted = 0.0
+        self._threads = 0
 
     @property
     def workers(self) -> int:
-        return max(1, sum(w.get("nthreads", 1)
-                          for w in self.client.scheduler_info()["workers"].values()))
+        """Worker threads of the cluster now (at least 1: what a message shows)."""
+        return max(1, self._count(force=True))
+
+    def _count(self, force: bool = False) -> int:
+        now = time.monotonic()
+        if not force and now - self._counted < self.POLL:
+            return self._threads
+        try:
+            threads = dict(self.client.nthreads())
+        except Exception as exc:                   # noqa: BLE001 - a lost connection, told below
+            if self.lost(exc):
+                return self._threads
+            raise
+        self._counted = now
+        if self._job is not None:
+            gone = [a for a in self._seen if a not in threads]
+            for a in gone:
+                del self._seen[a]
+                if self._retired(a):
+                    continue
+                self.lost_workers += 1
+                self.notice(f"the Dask worker {a} was lost; the scheduler runs its cases "
+                            "on the other workers")
+            self._seen.update(threads)
+        self._threads = sum(threads.values())
+        return self._threads
+
+    def _retired(self, address: str) -> bool:
+        """Whether the scheduler removed ``address`` on purpose (an adaptive cluster
+        scaling down, a retirement): its last remove-worker event says so."""
+        try:
+            events = self.client.get_events(address)
+        except Exception:                          # noqa: BLE001 - unknown: counted as lost
+            return False
+        for _, msg in reversed(list(events or ())):
+            if isinstance(msg, dict) and msg.get("action") == "remove-worker":
+                return bool(msg.get("expected"))
+        return False
+
+    def capacity(self):
+        return self._count()
 
     def start(self, fn, job):
-        self._fn = fn
-        self._job = self.client.scatter(job, broadcast=True, hash=False)
+        self._fn, self._job_value = fn, job
         self._run += 1
+        self._job = self.client.submit(_job_of, job, pure=False,
+                                       key=f"flixpy-job-{id(self)}-{self._run}-{time.monotonic_ns()}")
+        self._seen = dict(self.client.nthreads())
 
     def submit(self, k):
         return self.client.submit(_run_on_dask, self._fn, self._job, k, pure=False,
@@ -236,6 +343,34 @@ class DaskExecutor(CaseExecutor):
             return set()
         return set(res.done)
 
+    def lost(self, exc):
+        from distributed.comm.core import CommClosedError
+
+        if isinstance(exc, (CommClosedError, cf.CancelledError)):
+            return "connection"      # the futures are cancelled when the connection is lost
+        if isinstance(exc, OSError):          # a closed stream, a timeout of the scheduler
+            return "connection"
+        return ""
+
+    def restart(self):
+        """Submit the job again once the client is connected again (it reconnects by itself)."""
+        deadline = time.monotonic() + 60.0
+        while getattr(self.client, "status", "running") != "running":
+            if self.client.status in ("closed", "closing") or time.monotonic() > deadline:
+                raise WorkersLost(f"lost the connection to the Dask scheduler {self.address} "
+                                  f"(client {self.client.status})")
+            time.sleep(0.5)
+        self.restarts += 1
+        self.start(self._fn, self._job_value)
+
+    def cancel(self, futures):
+        futures = [f for f in futures if not f.done()]
+        if futures:
+            try:
+                self.client.cancel(futures)
+            except Exception:                      # noqa: BLE001 - the run is ending anyway
+                pass
+
     def close(self):
         if self._own:
             self.client.close()
@@ -243,58 +378,128 @@ class DaskExecutor(CaseExecutor):
 
 # ------------------------------------------------------------------ the loop
 def run_cases(executor: CaseExecutor, fn: Callable, job, cases, *, window: int | None = None,
-              failed: Callable[[int, str], object]) -> Iterator:
+              failed: Callable[[int, str], object],
+              notice: Callable[[str], None] | None = None) -> Iterator:
     """Run ``fn(job, k)`` for every case ``k`` of ``cases`` and yield the results
     as they come (in completion order).
 
-    At most ``window`` cases are submitted at a time (default four per
-    worker).  A case whose worker is lost is submitted again (after
-    :meth:`CaseExecutor.restart`); a case lost :data:`LOST_ATTEMPTS` times,
-    or failing in a way that is not its own result, gives ``failed(k,
-    message)`` instead.
+    ``window`` cases at most are in flight (default: :data:`PER_WORKER` per
+    worker thread the executor has now, counted again after every result, and at
+    least its ``min_in_flight``).  A case whose worker is lost is submitted
+    again (after :meth:`CaseExecutor.restart`); a case lost :data:`LOST_ATTEMPTS`
+    times, or failing in a way that is not its own result, gives ``failed(k,
+    message)`` instead.  A connection to the workers lost :data:`LOST_ATTEMPTS`
+    times in a row raises :class:`WorkersLost`, as does an OS error of the
+    executor (the workers cannot be started or reached).  What was lost is told
+    to ``notice(message)``.  Closing the generator (or an exception, Ctrl-C)
+    cancels the cases in flight.
     """
-    executor.start(fn, job)
+    if notice is not None:
+        executor.notice = notice
+    tell = executor.notice
     todo = deque(cases)
-    window = window or 4 * max(1, executor.workers)
     pending: dict = {}
     attempts: dict[int, int] = {}
-    while todo or pending:
-        broken = False
-        while todo and len(pending) < window:
+    in_a_row = 0                      # connections lost with no result in between
+
+    def lost_connection(exc):
+        nonlocal in_a_row
+        in_a_row += 1
+        if in_a_row >= LOST_ATTEMPTS:
+            raise WorkersLost(f"lost the connection to the workers {in_a_row} times in a row "
+                              f"({_what(exc)})") from None
+        tell(f"the connection to the workers was lost ({_what(exc)}); the job and the "
+             f"{len(pending) + len(todo)} cases without a result are submitted again")
+
+    def starting():
+        while True:
             try:
-                fut = executor.submit(todo[0])
-            except BaseException as exc:              # noqa: BLE001 - sorted out below
-                if isinstance(exc, (KeyboardInterrupt, SystemExit)) or not executor.lost(exc):
+                executor.start(fn, job)
+                return
+            except BaseException as exc:          # noqa: BLE001 - sorted out here
+                if isinstance(exc, (KeyboardInterrupt, SystemExit, FlixpyError)):
                     raise
-                # a worker died since the last results: the pool refuses new cases;
-                # its pending futures fail too and are taken back below
-                broken = True
-                break
-            pending[fut] = todo.popleft()
-        done = executor.wait(set(pending), timeout=5.0) if pending else set()
-        for fut in done:
-            k = pending.pop(fut)
+                if not executor.lost(exc):
+                    if isinstance(exc, OSError):
+                        raise WorkersLost(f"cannot start the workers: {_what(exc)}") from None
+                    raise
+                lost_connection(exc)
+                time.sleep(0.5)
+
+    try:
+        starting()
+        while todo or pending:
+            broken = ""
+            limit = window or max(executor.min_in_flight, PER_WORKER * executor.capacity())
+            while todo and len(pending) < limit:
+                try:
+                    fut = executor.submit(todo[0])
+                except BaseException as exc:          # noqa: BLE001 - sorted out below
+                    if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                        raise
+                    broken = executor.lost(exc)
+                    if not broken:
+                        if isinstance(exc, OSError):
+                            raise WorkersLost(f"the workers: {_what(exc)}") from None
+                        raise
+                    # a worker died since the last results: the pool refuses new cases;
+                    # its pending futures fail too and are taken back below
+                    if broken == "connection":
+                        lost_connection(exc)
+                    break
+                pending[fut] = todo.popleft()
             try:
-                res = fut.result()
-            except BaseException as exc:              # noqa: BLE001 - sorted out below
-                if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-                    raise
-                if executor.lost(exc):
-                    broken = True
-                    attempts[k] = attempts.get(k, 0) + 1
-                    if attempts[k] >= LOST_ATTEMPTS:
-                        yield failed(k, f"its worker was lost {attempts[k]} times running it")
-                    else:
+                done = executor.wait(set(pending), timeout=5.0) if pending else set()
+            except OSError as exc:
+                if not executor.lost(exc):
+                    raise WorkersLost(f"the workers: {_what(exc)}") from None
+                lost_connection(exc)
+                broken, done = "connection", set()
+            for fut in done:
+                k = pending.pop(fut)
+                try:
+                    res = fut.result()
+                except BaseException as exc:          # noqa: BLE001 - sorted out below
+                    if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                        raise
+                    kind = executor.lost(exc)
+                    if kind == "connection":
+                        if not broken:
+                            lost_connection(exc)
+                        broken = kind
                         todo.appendleft(k)
+                        continue
+                    if kind:
+                        broken = broken or kind
+                        attempts[k] = attempts.get(k, 0) + 1
+                        if attempts[k] >= LOST_ATTEMPTS:
+                            yield failed(k, f"its worker was lost {attempts[k]} times running it")
+                        else:
+                            todo.appendleft(k)
+                        continue
+                    yield failed(k, f"{type(exc).__name__}: {exc}")
                     continue
-                yield failed(k, f"{type(exc).__name__}: {exc}")
-                continue
-            yield res
-        if broken:
-            # every other future of the broken pool fails too: take them back
-            for fut, k in list(pending.items()):
-                if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    continue                       # finished before the break: keep it
-                pending.pop(fut)
-                todo.appendleft(k)
-            executor.restart()
+                in_a_row = 0
+                yield res
+            if broken:
+                # every other future of the broken pool fails too: take them back
+                for fut, k in list(pending.items()):
+                    if fut.done() and not fut.cancelled() and fut.exception() is None:
+                        continue                       # finished before the break: keep it
+                    pending.pop(fut)
+                    todo.appendleft(k)
+                if broken == "worker":
+                    tell(f"a worker process was lost; a new pool of {executor.workers} workers "
+                         "runs again the cases that were in flight")
+                try:
+                    executor.restart()
+                except OSError as exc:
+                    raise WorkersLost(f"cannot restart the workers: {_what(exc)}") from None
+    finally:
+        if pending:
+            executor.cancel(list(pending))
+
+
+def _what(exc: BaseException) -> str:
+    text = str(exc)
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
