@@ -120,6 +120,10 @@ class CaseExecutor:
     def restart(self) -> None:
         """Make :meth:`submit` work again after a lost worker."""
 
+    def reconnect(self) -> None:
+        """Wait until the workers can be reached again after a lost connection (or
+        raise :class:`WorkersLost`)."""
+
     def worker_pids(self) -> list[int]:
         """Process ids of the local workers (empty for a remote cluster)."""
         return []
@@ -352,14 +356,18 @@ class DaskExecutor(CaseExecutor):
             return "connection"
         return ""
 
-    def restart(self):
-        """Submit the job again once the client is connected again (it reconnects by itself)."""
+    def reconnect(self):
+        """Wait until the client is connected again (it reconnects by itself)."""
         deadline = time.monotonic() + 60.0
         while getattr(self.client, "status", "running") != "running":
             if self.client.status in ("closed", "closing") or time.monotonic() > deadline:
                 raise WorkersLost(f"lost the connection to the Dask scheduler {self.address} "
                                   f"(client {self.client.status})")
             time.sleep(0.5)
+
+    def restart(self):
+        """Submit the job again once the client is connected again."""
+        self.reconnect()
         self.restarts += 1
         self.start(self._fn, self._job_value)
 
@@ -412,8 +420,12 @@ def run_cases(executor: CaseExecutor, fn: Callable, job, cases, *, window: int |
              f"{len(pending) + len(todo)} cases without a result are submitted again")
 
     def starting():
+        first = True
         while True:
             try:
+                if not first:
+                    executor.reconnect()
+                    executor.restarts += 1
                 executor.start(fn, job)
                 return
             except BaseException as exc:          # noqa: BLE001 - sorted out here
@@ -424,6 +436,7 @@ def run_cases(executor: CaseExecutor, fn: Callable, job, cases, *, window: int |
                         raise WorkersLost(f"cannot start the workers: {_what(exc)}") from None
                     raise
                 lost_connection(exc)
+                first = False
                 time.sleep(0.5)
 
     try:
