@@ -226,8 +226,10 @@ def test_lost_workers_and_restarts_are_told_and_kept(loop_job, monkeypatch, caps
     assert e.value.code == 0
     err = capsys.readouterr().err
     assert made[0].killed and made[0].restarts >= 1
-    assert "dispersions: a worker process was lost; a new pool of 2 workers" in err, err
-    assert f"{made[0].lost_workers} workers lost, {made[0].restarts} restarts" in err, err
+    assert "dispersions: a worker process was lost; the pool was restarted (restart 1): " \
+        "its 2 workers run again the cases that were in flight" in err, err
+    n, r = made[0].lost_workers, made[0].restarts
+    assert f"; {n} worker{'s' * (n != 1)} lost, {r} restart{'s' * (r != 1)}" in err, err
     with h5py.File(d / "r.h5") as f:
         assert f.attrs["restarts"] == made[0].restarts >= 1
         assert f.attrs["lost_workers"] == made[0].lost_workers >= 1

@@ -501,13 +501,14 @@ def run_cases(executor: CaseExecutor, fn: Callable, job, cases, *, window: int |
                         continue                       # finished before the break: keep it
                     pending.pop(fut)
                     todo.appendleft(k)
-                if broken == "worker":
-                    tell(f"a worker process was lost; a new pool of {executor.workers} workers "
-                         "runs again the cases that were in flight")
                 try:
                     executor.restart()
                 except OSError as exc:
                     raise WorkersLost(f"cannot restart the workers: {_what(exc)}") from None
+                if broken == "worker":
+                    tell(f"a worker process was lost; the pool was restarted (restart "
+                         f"{executor.restarts}): its {executor.workers} workers run again the "
+                         "cases that were in flight")
     finally:
         if pending:
             executor.cancel(list(pending))

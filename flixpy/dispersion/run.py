@@ -71,8 +71,13 @@ class RunStats:
                 f"(in the workers, {busy / max(self.wall * self.workers, 1e-9):.0%} busy), "
                 f"results file {self.writing * per:.2f} ms"
                 + (f"; {self.kept} cases kept from the interrupted run" if self.kept else "")
-                + (f"; {self.lost_workers} workers lost, {self.restarts} restarts"
-                   if self.lost_workers or self.restarts else ""))
+                + (f"; {_count(self.lost_workers, 'worker')} lost, "
+                   f"{_count(self.restarts, 'restart')}" if self.lost_workers or self.restarts
+                   else ""))
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" + ("" if n == 1 else "s")
 
 
 def nominal_result(job: Job) -> tuple[CaseResult, list]:
