@@ -59,10 +59,22 @@ class RecentRate:
 
 class Progress:
     """Cases done, rate and time left (:class:`RecentRate`), on stderr: one line
-    redrawn on a terminal, a line every tenth of the run (or 30 s) otherwise."""
+    redrawn on a terminal, a line every tenth of the run (or 30 s) otherwise.
 
-    def __init__(self, total: int, stream=None, quiet: bool = False, clock=time.perf_counter):
-        self.total, self.quiet, self.clock = total, quiet, clock
+    Parameters
+    ----------
+    total : int
+    stream : file, optional
+        Default stderr.
+    quiet : bool
+        Count, show nothing.
+    clock : callable, optional
+        Seconds now (default ``time.perf_counter``).
+    """
+
+    def __init__(self, total: int, stream=None, quiet: bool = False, clock=None):
+        self.total, self.quiet = total, quiet
+        self.clock = clock or (lambda: time.perf_counter())
         self.stream = stream or sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.recent = RecentRate()

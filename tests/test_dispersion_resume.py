@@ -142,6 +142,12 @@ def test_an_interrupted_run_keeps_its_cases_and_a_resumed_one_completes_them(loo
     full = read_results(d / "full.h5")
     rows = part.done
     assert np.array_equal(part.margins[rows], full.margins[rows], equal_nan=True)
+    from flixpy.analysis.dispersion_plots import report_section
+    (d / "full.h5").rename(d / "full.h5.kept")                      # the report: part.h5 only
+    page = report_section(d)
+    (d / "full.h5.kept").rename(d / "full.h5")
+    assert f"<b>Incomplete</b>: an interrupted run, {n_done} of 40 cases" in page
+    assert f"{n_done} cases (" in page                               # its statistics
     with LocalExecutor(2) as ex:
         with pytest.raises(KeyboardInterrupt):
             run(j, d / "part.h5", ex, resume=True, progress=_interrupt_after(n_done + 10))

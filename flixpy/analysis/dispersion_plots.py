@@ -152,6 +152,10 @@ def report_section(folder) -> str:
         res = read_results(p)
         out.append(f"<h3>{html.escape(str(res.meta.get('title', p.stem)))}</h3>")
         out.append(f"<p><code>{html.escape(str(p))}</code></p>")
+        if not res.meta.get("complete", True):
+            done = int(res.done.sum()) // max(len(res.loops), 1)
+            out.append(f"<p><b>Incomplete</b>: an interrupted run, {done} of {res.n_cases} "
+                       "cases.</p>")
         out.append(f"<pre>{html.escape(summary_text(res))}</pre>")
         for i in range(len(res.loops)):
             out.append(f"<img alt='{html.escape(res.loops[i])}' "

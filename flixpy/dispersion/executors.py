@@ -274,8 +274,8 @@ class DaskExecutor(CaseExecutor):
         self.client = client
         self.address = address or getattr(getattr(client, "scheduler", None), "address", "") or ""
         self._distributed = distributed
-        self._job = None
-        self._fn = None
+        self._job = None                          # the job's future
+        self._fn = self._job_value = None
         self._run = 0
         self.restarts = 0
         self.lost_workers = 0

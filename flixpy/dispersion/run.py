@@ -214,7 +214,8 @@ def run(job: Job, out_path, executor: CaseExecutor, *, cases=None,
         kept, before, complete = _resumable(out, meta, ks, hint)
         if complete and len(kept) == len(ks):
             return RunStats(workers=executor.workers, kept=len(kept))    # nothing to run
-    todo = [k for k in ks if k not in set(kept)]
+    finished = set(kept)
+    todo = [k for k in ks if k not in finished]
     t0 = time.perf_counter()
     nominal, nominal_margins = nominal_result(job)
     grid_check = None
