@@ -239,7 +239,9 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
     executor = _executor(workers, scheduler)
     if not quiet:
         log(f"dispersions: {job.n_cases} cases of {job.system} ({len(job.plan.lines)} parameters, "
-            f"{len(job.loops)} loops) on {executor.workers} {'Dask' if scheduler else 'local'} workers")
+            f"{len(job.loops)} loops) on " + (f"the Dask cluster at {scheduler} ({executor.capacity()} "
+                                               "worker threads now; more as they join)"
+                                               if scheduler else f"{executor.workers} local workers"))
     try:
         stats = run(job, out, executor, progress=Progress(job.n_cases, quiet=quiet),
                     resume=resume, notice=lambda message: log(f"dispersions: {message}"),

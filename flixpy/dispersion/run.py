@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import os
 import secrets
+import stat
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,8 +93,16 @@ def nominal_result(job: Job) -> tuple[CaseResult, list]:
 
 
 def _sha256(path) -> str:
+    """The SHA-256 of a regular file's bytes (the input file, parsed already); "" otherwise."""
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))   # a FIFO: no wait
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                return ""
+            digest = hashlib.sha256()
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+            return digest.hexdigest()
     except OSError:
         return ""
 
@@ -270,6 +279,7 @@ def run(job: Job, out_path, executor: CaseExecutor, *, cases=None,
                 stats.wall = time.perf_counter() - t0
                 stats.restarts = executor.restarts
                 stats.lost_workers = executor.lost_workers
+                stats.workers = max(stats.workers, executor.capacity())   # a cluster grows
             if stopped and not stats.cases:
                 raise stopped[0]                     # nothing new: the old file stays
             done = done_cases(f)
