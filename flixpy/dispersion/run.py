@@ -279,7 +279,10 @@ def run(job: Job, out_path, executor: CaseExecutor, *, cases=None,
                 stats.wall = time.perf_counter() - t0
                 stats.restarts = executor.restarts
                 stats.lost_workers = executor.lost_workers
-                stats.workers = max(stats.workers, executor.capacity())   # a cluster grows
+                try:
+                    stats.workers = max(stats.workers, executor.capacity())   # a cluster grows
+                except Exception:                   # noqa: BLE001 - a closed client: keep the count
+                    pass
             if stopped and not stats.cases:
                 raise stopped[0]                     # nothing new: the old file stays
             done = done_cases(f)
