@@ -52,16 +52,21 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.csgraph
+from scipy.linalg.lapack import ztrsen, ztrsen_lwork
 
 from .errors import FlixpyError
 
-__all__ = ["spectrum", "Spectrum", "TOL_FACTOR", "STATE_CLASSES", "state_class", "balance"]
+__all__ = ["spectrum", "Spectrum", "TOL_FACTOR", "BACKWARD_ERROR", "STATE_CLASSES", "state_class", "balance"]
 
 _EPS = np.finfo(float).eps
 #: Multiple of ``kappa_i eps |Ab|_F`` taken as the uncertainty of eigenvalue i.
 TOL_FACTOR = 10.0
-#: ``kappa eps`` above this means an exactly defective block that did not split.
-KAPPA_EPS_MAX = 1e-3
+#: ``|E|_F <= BACKWARD_ERROR eps |Ab|_F`` is taken as the backward error of the
+#: Schur form (LAPACK's own error bounds take ``eps |A|``); the cluster bounds
+#: hold for any perturbation of that size.
+BACKWARD_ERROR = 2.0
 
 #: (class, pattern) tried in order on a state label (case-insensitive).
 STATE_CLASSES = (
@@ -230,6 +235,221 @@ def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return scipy.linalg.matrix_balance(A, permute=True, scale=True, separate=False)
 
 
+def _henrici(eta: float, u: float, k: int) -> float:
+    """Radius ``rho`` within which every eigenvalue of ``T11 + F`` lies of an
+    eigenvalue of ``T11`` (Henrici): ``T11`` is k x k upper triangular with
+    strictly upper part of norm ``u``, ``|F| <= eta``.
+
+    For ``d = min_i |z - t_ii| > 0``, ``(zI - T11)^-1 = sum_{j<k} ((zI - D)^-1 N)^j
+    (zI - D)^-1`` (``N`` nilpotent), so ``|(zI - T11)^-1| <= sum_{j<k} u^j / d^(j+1)``;
+    an eigenvalue z of ``T11 + F`` has ``|(zI - T11)^-1| >= 1 / eta``, hence
+    ``d <= rho``, the root of ``eta sum_{j<k} u^j / rho^(j+1) = 1``.  For a Jordan
+    block (``u`` about the block's scale ``s``) ``rho ~ (eta s^(k-1))^(1/k)``.
+    Solved by bisection in logarithms (k may be large, ``u^j`` overflow).
+    """
+    if eta <= 0.0:
+        return 0.0
+    if u <= 0.0 or k == 1:
+        return eta
+    j = np.arange(k)
+    logs = np.log(eta) + j * np.log(u)
+    excess = lambda logd: np.logaddexp.reduce(logs - (j + 1) * logd)   # noqa: E731, log of sum
+    lo = np.log(eta)                                     # the j = 0 term alone is 1: sum >= 1
+    hi = float(np.max((np.log(k) + logs) / (j + 1)))     # every term <= 1/k: sum <= 1
+    for _ in range(200):
+        if hi - lo < 1e-13:
+            break
+        mid = 0.5 * (lo + hi)
+        if excess(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return float(np.exp(hi))
+
+
+def _circle_holds(N: np.ndarray, inside: np.ndarray, R: np.ndarray, eta: float) -> np.ndarray:
+    """For each radius in ``R``: whether no eigenvalue of ``N + F``
+    (``|F| <= eta``) lies on the circle ``|w| = R``, for ``N`` upper triangular
+    whose diagonal entries marked ``inside`` lie inside the circle and the
+    others outside.
+
+    ``w`` is an eigenvalue of ``N + F`` only if ``sigma_min(wI - N) <= eta``, and
+    ``sigma_min(M) = |det M| / |adj M|_2``.  On the circle
+    ``|det(wI - N)| >= prod_l |R - |n_ll||``, and expanding ``adj(wI - N)`` over
+    chains of the strictly upper part ``U`` gives, entry by entry,
+    ``|adj(wI - N)| <= det(P) (P - |U|)^-1`` with ``P = diag(R + |n_ll|)``.
+    """
+    a = np.abs(np.diag(N))
+    gap = np.where(inside[None, :], R[:, None] - a[None, :], a[None, :] - R[:, None])
+    P = R[:, None] + a[None, :]
+    ok = np.all(gap > 0.0, axis=1)
+    k = a.size
+    M = np.zeros((R.size, k, k))
+    M[:, np.arange(k), np.arange(k)] = P
+    M -= np.abs(np.triu(N, 1))[None, :, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        W = np.linalg.norm(np.linalg.inv(M), axis=(1, 2))
+        lhs = np.sum(np.log(np.where(gap > 0.0, gap, 1.0) / P), axis=1)
+        return ok & (lhs > np.log(eta) + np.log(W))
+
+
+def _group_disk(N: np.ndarray, inside: np.ndarray, eta: float):
+    """Smallest radius R (of a geometric grid) for which :func:`_circle_holds`,
+    or None: then the disk ``|w| < R`` holds exactly the eigenvalues of ``N + F``
+    that continue those inside (continuity in ``t F``, ``0 <= t <= 1``)."""
+    a = np.abs(np.diag(N))
+    lo = max(float(a[inside].max()), eta) * (1.0 + 1e-9)
+    hi = float(a[~inside].min()) * (1.0 - 1e-9) if (~inside).any() else \
+        lo + 2.0 * _henrici(eta, float(np.linalg.norm(np.triu(N, 1), "fro")), N.shape[0])
+    if not hi > lo:
+        return None
+    R = np.geomspace(lo, hi, 40)
+    ok = _circle_holds(N, inside, R, eta)
+    return float(R[np.argmax(ok)]) if ok.any() else None
+
+
+def _cluster_radius(schur, members, lam, eta):
+    """Error radius of each member of a cluster of eigenvalues (None when the
+    cluster cannot be isolated from the rest of the spectrum).
+
+    The complex Schur form of ``Ab`` is reordered (LAPACK ``ztrsen``) to put
+    the k eigenvalues nearest the members first, ``T = [[T11, T12], [0, T22]]``;
+    ``ztrsen`` also returns ``s = 1 / sqrt(1 + |R|_F^2)``, where
+    ``T11 R - R T22 = -T12``.  ``X = [[I, R], [0, I]]`` block-diagonalizes ``T``,
+    so ``X^-1 (T + E) X = diag(T11, T22) + F`` with
+    ``|F| <= |X| |X^-1| |E| = ((r + sqrt(r^2 + 4)) / 2)^2 eta =: eta1``,
+    ``r = |R|_F`` (a block Bauer-Fike argument).  Every eigenvalue z of that
+    matrix has ``sigma_min(zI - T11) <= eta1`` or ``sigma_min(zI - T22) <= eta1``.
+    Within ``T11`` the members are split into groups, each certified by a
+    circle on which ``sigma_min(zI - T11) > eta1`` (:func:`_circle_holds`); a
+    group that cannot be certified is merged with its nearest one (the whole
+    cluster always can).  The cluster is isolated when
+    ``sigma_min(cI - T22) > eta1 + reach`` (``c`` its centre, ``reach`` the
+    radius of a disk about ``c`` holding every circle; ``sigma_min`` is
+    1-Lipschitz in z).  A member's radius is the distance from it to its
+    circle's far side, plus the distance of the members from the Schur form's
+    eigenvalues (two eigensolvers split a defective block differently).
+    """
+    T, Q = schur
+    n = T.shape[0]
+    k = len(members)
+    d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
+    pick = np.argsort(d, kind="stable")[:k]
+    if k == n:
+        T11, eta1, T22 = T, eta, None
+    else:
+        select = np.zeros(n, dtype=np.int32)
+        select[pick] = 1
+        lwork, _ = ztrsen_lwork(select, T, job="E")
+        Ts, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+                                         lwork=max(int(lwork.real), 1))
+        if info != 0 or m != k or not s > 0.0:
+            return None
+        r = np.sqrt(max(1.0 / (s * s) - 1.0, 0.0))
+        eta1 = eta * (0.5 * (r + np.sqrt(r * r + 4.0))) ** 2
+        T11, T22 = Ts[:k, :k], Ts[k:, k:]
+    t = np.diag(T11)
+    nearest = np.min(np.abs(np.diag(T22)[:, None] - t[None, :])) if T22 is not None else np.inf
+    if not eta1 < nearest:                     # sigma_min(cI - T22) <= that distance
+        return None
+    # groups: single linkage of the diagonal closer than eta1 (inseparable)
+    _, group = scipy.sparse.csgraph.connected_components(
+        scipy.sparse.csr_matrix(np.abs(t[:, None] - t[None, :]) <= eta1), directed=False)
+    cache = {}
+    while True:
+        disks, failed = {}, None
+        for g in np.unique(group):
+            inside = group == g
+            key = inside.tobytes()
+            if key not in cache:
+                c = t[inside].mean()
+                R = _group_disk(T11 - c * np.eye(k), inside, eta1)
+                cache[key] = None if R is None else (c, R)
+            if cache[key] is None:
+                failed = g
+                break
+            disks[g] = cache[key]
+        if failed is None:
+            break
+        inside = group == failed
+        if inside.all():                       # the whole cluster: Henrici's disk
+            c = t.mean()
+            u = float(np.linalg.norm(np.triu(T11, 1), "fro"))
+            disks = {failed: (c, float(np.abs(t - c).max()) + _henrici(eta1, u, k))}
+            break
+        c = t[inside].mean()
+        others = np.flatnonzero(~inside)
+        group[group == group[others[np.argmin(np.abs(t[others] - c))]]] = failed
+    centre = t.mean()
+    reach = max(abs(c - centre) + R for c, R in disks.values())
+    if T22 is not None:
+        sigma = scipy.linalg.svdvals(centre * np.eye(n - k) - T22)[-1]
+        if not sigma > eta1 + reach:
+            return None
+    # each member of lam: the circle of the Schur eigenvalue nearest it
+    near = np.argmin(np.abs(lam[members][:, None] - t[None, :]), axis=1)
+    mismatch = float(d[pick].max())
+    return np.array([abs(lam[i] - disks[group[j]][0]) + disks[group[j]][1] + mismatch
+                     for i, j in zip(members, near)])
+
+
+def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
+    """Error radius of each eigenvalue: the bound of the cluster it belongs to.
+
+    Clusters start as single eigenvalues with the first-order bound
+    ``kappa_i eta``.  While two clusters' disks overlap, the closest such pair
+    is merged and the merged cluster gets :func:`_cluster_radius`; a cluster
+    that cannot be isolated (``inf``) merges on.  The whole spectrum as one
+    cluster always has a finite bound, so this ends with disjoint clusters.
+    A complex pair's members then get the larger of their two radii.
+    """
+    n = lam.size
+    with np.errstate(invalid="ignore", over="ignore"):
+        radius = np.where(np.isfinite(kappa), kappa * first_order, np.inf)
+    label = np.arange(n)
+    dist = np.abs(lam[:, None] - lam[None, :])
+    schur = None
+    while True:
+        with np.errstate(invalid="ignore"):
+            gap = dist - (radius[:, None] + radius[None, :])
+        overlap = (gap <= 0.0) & (label[:, None] != label[None, :])
+        if not overlap.any():
+            break
+        i, j = np.unravel_index(np.argmin(np.where(overlap, dist, np.inf)), dist.shape)
+        label[label == label[j]] = label[i]
+        members = np.flatnonzero(label == label[i])
+        if schur is None:
+            schur = scipy.linalg.schur(Ab, output="complex")
+        r = _cluster_radius(schur, members, lam, eta)
+        radius[members] = np.inf if r is None else r
+    for i in np.flatnonzero(lam.imag != 0.0):             # conjugates: one radius
+        j = int(np.argmin(np.abs(lam - lam[i].conjugate())))
+        radius[i] = radius[j] = max(radius[i], radius[j])
+    return radius
+
+
+def _kinds(lam, radius) -> np.ndarray:
+    """Kind of each eigenvalue, decided per connected union of error disks
+    ``|z - l_i| <= r_i``: ``"origin"`` if a disk of it holds 0, else ``"axis"``
+    if one reaches the imaginary axis, else the side it lies on (a connected
+    union off the axis lies in one half-plane and holds as many eigenvalues of
+    ``A`` as computed ones)."""
+    n = lam.size
+    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
+    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
+                                                        directed=False)
+    kind = np.full(n, "stable", dtype="<U8")
+    for c in np.unique(comp):
+        m = comp == c
+        if np.any(np.abs(lam[m]) <= radius[m]):
+            kind[m] = "origin"
+        elif np.any(np.abs(lam[m].real) <= radius[m]):
+            kind[m] = "axis"
+        elif lam[m][0].real > 0.0:
+            kind[m] = "unstable"
+    return kind
+
+
 def spectrum(A, vectors: bool = True) -> Spectrum:
     """Classify the eigenvalues of ``A`` (see the module docstring).
 
@@ -263,20 +483,8 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
     Ab, T = balance(A)
     norm = float(np.linalg.norm(Ab, "fro"))
     lam, yl, xr, kappa = _eig(Ab)
-    if np.any(kappa * _EPS > KAPPA_EPS_MAX) and norm > 0:
-        # exactly repeated eigenvalues with parallel eigenvectors (an exactly
-        # defective matrix: the computed Jordan block did not split), where
-        # the first-order bound is meaningless.  The eigenvalues of Ab + E,
-        # |E|_F = eps |Ab|_F, are as good (the solver's backward error is of
-        # that size anyway) and generic: the block splits by its true
-        # sensitivity and the first-order rule applies again.
-        G = np.random.default_rng(0).standard_normal(Ab.shape)
-        lam, yl, xr, kappa = _eig(Ab + G * (_EPS * norm / np.linalg.norm(G, "fro")))
-    radius = TOL_FACTOR * kappa * _EPS * norm
-    kind = np.full(n, "stable", dtype="<U8")
-    kind[lam.real > radius] = "unstable"
-    kind[np.abs(lam.real) <= radius] = "axis"
-    kind[np.abs(lam) <= radius] = "origin"
+    radius = _radii(Ab, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
+    kind = _kinds(lam, radius)
     order = np.lexsort((lam.imag, lam.real))
     right = left = None
     if vectors:
