@@ -13,26 +13,33 @@ Algorithm
 1. Balance: ``Ab = T^-1 A T`` (LAPACK ``dgebal``, a permutation and a
    powers-of-two scaling, an exact similarity).
 2. Eigenvalues ``l_i`` of ``Ab`` with right and left eigenvectors ``x_i``,
-   ``y_i`` (LAPACK ``dgeev``).
-3. Condition number ``kappa_i = |x_i| |y_i| / |y_i^H x_i|`` (Wilkinson): a
-   perturbation ``E`` of ``Ab`` moves ``l_i`` by at most
-   ``kappa_i |E| + O(|E|^2)``.
-4. Uncertainty radius ``r_i = TOL_FACTOR * kappa_i * eps * |Ab|_F``: the
-   eigensolver is backward stable (the computed eigenvalues are exact for
-   ``Ab + E`` with ``|E|`` a small multiple of ``eps |Ab|``), so ``r_i`` bounds
-   the error of ``l_i``.  For a defective eigenvalue (a Jordan block of size
-   m, e.g. the rigid-body double integrator) the computed eigenvectors are
-   nearly parallel, ``kappa_i`` is huge, and ``kappa_i |E|`` is about ``1/m``
-   of the actual scatter; ``TOL_FACTOR = 10`` covers blocks up to size ten.
-   When the computed eigenvectors of a repeated eigenvalue are exactly
-   parallel (``kappa_i eps > 1e-3``: an exactly defective matrix whose block
-   did not split, e.g. ``[[-2, -1], [1, 0]]``), the first-order bound is
-   meaningless; the eigenvalues of ``Ab + E`` with a fixed random
-   ``|E|_F = eps |Ab|_F`` (within the solver's own backward error) are used
-   instead: the block splits by its true sensitivity.
-5. Classes: ``"origin"`` when ``|l_i| <= r_i``; ``"axis"`` (imaginary axis,
-   away from the origin) when ``|Re l_i| <= r_i``; ``"unstable"`` when
-   ``Re l_i > r_i``; ``"stable"`` when ``Re l_i < -r_i``.
+   ``y_i`` (LAPACK ``dgeev``), and their condition numbers
+   ``kappa_i = |x_i| |y_i| / |y_i^H x_i|`` (Wilkinson).
+3. A simple eigenvalue gets the first-order radius
+   ``r_i = TOL_FACTOR * kappa_i * eps * |Ab|_F``: the eigensolver is backward
+   stable (exact for ``Ab + E``, ``|E|`` a small multiple of ``eps |Ab|``) and
+   ``|dl_i| <= kappa_i |E| + O(|E|^2)``; ``TOL_FACTOR = 10`` covers the
+   backward error (``BACKWARD_ERROR = 2``) and the neglected second order.
+4. Eigenvalues whose disks overlap form a *cluster* (a defective eigenvalue:
+   its computed copies have nearly parallel eigenvectors and huge
+   ``kappa_i``; the rigid-body double integrator; repeated poles of identical
+   engines), merged closest pair first.  A cluster gets its own bound, valid
+   for every perturbation ``|E|_F <= eta = BACKWARD_ERROR eps |Ab|_F``: the
+   complex Schur form is reordered to ``[[T11, T12], [0, T22]]`` with the
+   cluster in ``T11``; the block Bauer-Fike step ``X = [[I, R], [0, I]]``
+   (``R`` from ``ztrsen``'s condition ``s``) turns ``E`` into ``F`` on
+   ``diag(T11, T22)``, ``|F| <= kappa(X) eta``; inside ``T11`` circles on
+   which ``sigma_min(zI - T11) > |F|`` (``|det| / |adj|`` bounded on the
+   circle) enclose groups of the cluster, each holding exactly as many
+   eigenvalues of ``A`` as computed ones; and ``T22`` must stay away from
+   them.  A cluster that cannot be isolated merges with the next.  For a
+   Jordan block of size k and scale ``s`` the radius is about
+   ``(eta s^(k-1))^(1/k)``, the distance its eigenvalue really moves.
+5. Classes, decided per connected union of disks ``|z - l_i| <= r_i`` (such
+   a union off the imaginary axis lies in one half-plane and holds as many
+   eigenvalues of ``A`` as computed ones): ``"origin"`` when a disk of it holds
+   0; ``"axis"`` (undecided, on or near the imaginary axis) when one reaches
+   the axis; otherwise ``"unstable"`` or ``"stable"`` by its side.
 
 Verdict: *unstable* when any eigenvalue is unstable, *marginal* when none is
 but one lies on the imaginary axis away from the origin (an undamped
@@ -54,7 +61,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.csgraph
-from scipy.linalg.lapack import ztrsen, ztrsen_lwork
+from scipy.linalg.lapack import ztrsen, ztrsen_lwork, ztrtri
 
 from .errors import FlixpyError
 
@@ -106,7 +113,9 @@ class Spectrum:
     eigenvalues : ndarray of complex, shape (n,)
         Sorted by real part, then imaginary part.
     radius : ndarray of float
-        Uncertainty radius ``r_i`` of each eigenvalue (see module docstring).
+        Error bound ``r_i`` of each eigenvalue: the true eigenvalue lies in a
+        disk ``|z - l_j| <= r_j`` of the connected union holding ``l_i`` (see
+        the module docstring; a member of a cluster gets the cluster's bound).
     condition : ndarray of float
         Eigenvalue condition numbers ``kappa_i`` (of the balanced matrix).
     kind : ndarray of str
@@ -326,7 +335,7 @@ def _cluster_radius(schur, members, lam, eta):
     cluster always can).  The cluster is isolated when
     ``sigma_min(cI - T22) > eta1 + reach`` (``c`` its centre, ``reach`` the
     radius of a disk about ``c`` holding every circle; ``sigma_min`` is
-    1-Lipschitz in z).  A member's radius is the distance from it to its
+    1-Lipschitz in z), ``sigma_min`` bounded below by ``1 / |(cI - T22)^-1|_F``.  A member's radius is the distance from it to its
     circle's far side, plus the distance of the members from the Schur form's
     eigenvalues (two eigensolvers split a defective block differently).
     """
@@ -383,8 +392,9 @@ def _cluster_radius(schur, members, lam, eta):
     centre = t.mean()
     reach = max(abs(c - centre) + R for c, R in disks.values())
     if T22 is not None:
-        sigma = scipy.linalg.svdvals(centre * np.eye(n - k) - T22)[-1]
-        if not sigma > eta1 + reach:
+        # sigma_min of a triangular matrix >= 1 / |its inverse|_F
+        inv, info = ztrtri(centre * np.eye(n - k) - T22, lower=0)
+        if info != 0 or not eta1 + reach < 1.0 / np.linalg.norm(np.triu(inv), "fro"):
             return None
     # each member of lam: the circle of the Schur eigenvalue nearest it
     near = np.argmin(np.abs(lam[members][:, None] - t[None, :]), axis=1)
@@ -397,7 +407,8 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
     """Error radius of each eigenvalue: the bound of the cluster it belongs to.
 
     Clusters start as single eigenvalues with the first-order bound
-    ``kappa_i eta``.  While two clusters' disks overlap, the closest such pair
+    ``kappa_i first_order`` (eigenvalues inside each other's disks start as
+    one cluster).  While two clusters' disks overlap, the closest such pair
     is merged and the merged cluster gets :func:`_cluster_radius`; a cluster
     that cannot be isolated (``inf``) merges on.  The whole spectrum as one
     cluster always has a finite bound, so this ends with disjoint clusters.
@@ -406,9 +417,19 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
     n = lam.size
     with np.errstate(invalid="ignore", over="ignore"):
         radius = np.where(np.isfinite(kappa), kappa * first_order, np.inf)
-    label = np.arange(n)
     dist = np.abs(lam[:, None] - lam[None, :])
+    # eigenvalues inside each other's disks (repeated poles) start as one cluster
+    with np.errstate(invalid="ignore"):
+        mutual = dist <= np.minimum(radius[:, None], radius[None, :])
+    _, label = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(mutual),
+                                                         directed=False)
     schur = None
+    for c in np.flatnonzero(np.bincount(label) > 1):
+        members = np.flatnonzero(label == c)
+        if schur is None:
+            schur = scipy.linalg.schur(Ab, output="complex")
+        r = _cluster_radius(schur, members, lam, eta)
+        radius[members] = np.inf if r is None else r
     while True:
         with np.errstate(invalid="ignore"):
             gap = dist - (radius[:, None] + radius[None, :])
