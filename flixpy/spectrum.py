@@ -37,9 +37,10 @@ Algorithm
    ``(eta s^(k-1))^(1/k)``, the distance its eigenvalue really moves.
 5. Classes, decided per connected union of disks ``|z - l_i| <= r_i`` (such
    a union off the imaginary axis lies in one half-plane and holds as many
-   eigenvalues of ``A`` as computed ones): ``"origin"`` when a disk of it holds
-   0; ``"axis"`` (undecided, on or near the imaginary axis) when one reaches
-   the axis; otherwise ``"unstable"`` or ``"stable"`` by its side.
+   eigenvalues of ``A`` as computed ones): ``"unstable"`` or ``"stable"`` by
+   its side when no disk of it reaches the imaginary axis; otherwise
+   ``"axis"`` (undecided: on or too near the axis to tell), and ``"origin"``
+   for an eigenvalue whose own disk holds 0.
 
 Verdict: *unstable* when any eigenvalue is unstable, *marginal* when none is
 but one lies on the imaginary axis away from the origin (an undamped
@@ -74,6 +75,8 @@ TOL_FACTOR = 10.0
 #: Schur form (LAPACK's own error bounds take ``eps |A|``); the cluster bounds
 #: hold for any perturbation of that size.
 BACKWARD_ERROR = 2.0
+#: A cluster of more eigenvalues than this is bounded as one group.
+MAX_GROUPED = 12
 
 #: (class, pattern) tried in order on a state label (case-insensitive).
 STATE_CLASSES = (
@@ -361,9 +364,12 @@ def _cluster_radius(schur, members, lam, eta):
     nearest = np.min(np.abs(np.diag(T22)[:, None] - t[None, :])) if T22 is not None else np.inf
     if not eta1 < nearest:                     # sigma_min(cI - T22) <= that distance
         return None
-    # groups: single linkage of the diagonal closer than eta1 (inseparable)
+    # groups: single linkage of the diagonal closer than eta1 (inseparable); a
+    # large cluster is one group (the search below costs about k^5)
     _, group = scipy.sparse.csgraph.connected_components(
         scipy.sparse.csr_matrix(np.abs(t[:, None] - t[None, :]) <= eta1), directed=False)
+    if k > MAX_GROUPED:
+        group[:] = 0
     cache = {}
     while True:
         disks, failed = {}, None
@@ -451,23 +457,23 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
 
 def _kinds(lam, radius) -> np.ndarray:
     """Kind of each eigenvalue, decided per connected union of error disks
-    ``|z - l_i| <= r_i``: ``"origin"`` if a disk of it holds 0, else ``"axis"``
-    if one reaches the imaginary axis, else the side it lies on (a connected
-    union off the axis lies in one half-plane and holds as many eigenvalues of
-    ``A`` as computed ones)."""
+    ``|z - l_i| <= r_i``: the side it lies on when no disk of it reaches the
+    imaginary axis (a connected union off the axis lies in one half-plane and
+    holds as many eigenvalues of ``A`` as computed ones), else ``"axis"``, and
+    ``"origin"`` for an eigenvalue whose own disk holds 0."""
     n = lam.size
     touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
     _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
                                                         directed=False)
     kind = np.full(n, "stable", dtype="<U8")
+    at_origin = np.abs(lam) <= radius
     for c in np.unique(comp):
         m = comp == c
-        if np.any(np.abs(lam[m]) <= radius[m]):
-            kind[m] = "origin"
-        elif np.any(np.abs(lam[m].real) <= radius[m]):
+        if np.any(np.abs(lam[m].real) <= radius[m]):
             kind[m] = "axis"
         elif lam[m][0].real > 0.0:
             kind[m] = "unstable"
+    kind[at_origin] = "origin"
     return kind
 
 

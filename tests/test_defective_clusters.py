@@ -93,16 +93,14 @@ def check(sp, truths):
                     else 0)
         assert members.sum() >= need, (mu, members.sum(), need)
         kinds = set(sp.kind[members])
-        assert len(kinds) == 1, kinds                 # one decision per union of disks
-        kind = kinds.pop()
         off_axis = np.all(np.abs(lam[members].real) > r[members])
-        if off_axis:
-            assert kind == true_side(mu), (mu, kind)
-            decided.append(kind)
-        else:
-            assert kind in ("axis", "origin"), (mu, kind)
-            if np.any(np.abs(lam[members]) <= r[members]):
-                assert kind == "origin"
+        if off_axis:                    # one decision per union of disks: the true side
+            assert kinds == {true_side(mu)}, (mu, kinds)
+            decided.append(true_side(mu))
+        else:                           # undecided: origin where its own disk holds 0
+            at_origin = np.abs(lam) <= r
+            assert np.all(sp.kind[members & at_origin] == "origin"), (mu, kinds)
+            assert np.all(sp.kind[members & ~at_origin] == "axis"), (mu, kinds)
     return decided
 
 
