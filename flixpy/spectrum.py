@@ -287,9 +287,11 @@ def _circle_holds(N: np.ndarray, inside: np.ndarray, R: np.ndarray, eta: float) 
 
     ``w`` is an eigenvalue of ``N + F`` only if ``sigma_min(wI - N) <= eta``, and
     ``sigma_min(M) = |det M| / |adj M|_2``.  On the circle
-    ``|det(wI - N)| >= prod_l |R - |n_ll||``, and expanding ``adj(wI - N)`` over
-    chains of the strictly upper part ``U`` gives, entry by entry,
-    ``|adj(wI - N)| <= det(P) (P - |U|)^-1`` with ``P = diag(R + |n_ll|)``.
+    ``|det(wI - N)| >= prod_l |R - |n_ll||``; ``|adj(wI - N)|`` is bounded by
+    the smaller of two bounds: expanding it over chains of the strictly upper
+    part ``U`` gives, entry by entry, ``|adj(wI - N)| <= det(P) (P - |U|)^-1``
+    with ``P = diag(R + |n_ll|)``; and ``|adj(wI - N)| <= sum_p R^(k-1-p) |B_p|``
+    with the Faddeev-LeVerrier matrices ``B_p``.
     """
     a = np.abs(np.diag(N))
     gap = np.where(inside[None, :], R[:, None] - a[None, :], a[None, :] - R[:, None])
@@ -299,10 +301,27 @@ def _circle_holds(N: np.ndarray, inside: np.ndarray, R: np.ndarray, eta: float) 
     M = np.zeros((R.size, k, k))
     M[:, np.arange(k), np.arange(k)] = P
     M -= np.abs(np.triu(N, 1))[None, :, :]
+    # Faddeev-LeVerrier: adj(wI - N) = sum_p w^(k-1-p) B_p, B_0 = I,
+    # B_p = N B_(p-1) + c_p I, c_p = -tr(N B_(p-1)) / p; it sees cancellation
+    # (B_p ~ 0 for p >= 2 when N is nearly nilpotent of index 2, as for
+    # repeated 2-blocks), which the chains do not.  Rounding is allowed for.
+    logb = np.full(k, np.inf)                  # no second bound for a large cluster
+    if k <= MAX_GROUPED:
+        logb[0] = 0.5 * np.log(k)
+        B = np.eye(k, dtype=complex)
+        lognN = np.log(max(float(np.linalg.norm(N, "fro")), 1e-300))
+        for p in range(1, k):
+            NB = N @ B
+            B = NB - (np.trace(NB) / p) * np.eye(k)
+            with np.errstate(divide="ignore"):
+                logb[p] = np.logaddexp(np.log(np.linalg.norm(B, "fro")),
+                                       np.log(4.0 * k * (p + 1) * _EPS) + p * lognN)
     with np.errstate(divide="ignore", invalid="ignore"):
-        W = np.linalg.norm(np.linalg.inv(M), axis=(1, 2))
-        lhs = np.sum(np.log(np.where(gap > 0.0, gap, 1.0) / P), axis=1)
-        return ok & (lhs > np.log(eta) + np.log(W))
+        chains = np.sum(np.log(P), axis=1) + np.log(np.linalg.norm(np.linalg.inv(M), axis=(1, 2)))
+        faddeev = np.logaddexp.reduce(logb[None, :] + (k - 1 - np.arange(k))[None, :]
+                                      * np.log(R)[:, None], axis=1)
+        lhs = np.sum(np.log(np.where(gap > 0.0, gap, 1.0)), axis=1)
+        return ok & (lhs > np.log(eta) + np.minimum(chains, faddeev))
 
 
 def _group_disk(N: np.ndarray, inside: np.ndarray, eta: float):
@@ -318,6 +337,31 @@ def _group_disk(N: np.ndarray, inside: np.ndarray, eta: float):
     R = np.geomspace(lo, hi, 40)
     ok = _circle_holds(N, inside, R, eta)
     return float(R[np.argmax(ok)]) if ok.any() else None
+
+
+def _sigma_min_lower(T22: np.ndarray, z: complex) -> float:
+    """A lower bound of ``sigma_min(zI - T22)``, T22 upper triangular:
+    ``1 / |(zI - T22)^-1|_F``."""
+    inv, info = ztrtri(z * np.eye(T22.shape[0]) - T22, lower=0)
+    if info != 0:
+        return 0.0
+    return float(1.0 / np.linalg.norm(np.triu(inv), "fro"))
+
+
+def _circle_clear(T22: np.ndarray, c: complex, R: float, eta: float) -> bool:
+    """Whether ``sigma_min(zI - T22) > eta`` on the whole circle ``|z - c| = R``:
+    a point z_j with ``s_j = sigma_min(z_j I - T22)`` clears the disk of radius
+    ``s_j - eta`` about it (``sigma_min`` is 1-Lipschitz in z); the circle is
+    sampled, up to 256 points, until consecutive disks overlap on it."""
+    for m in (8, 32, 128, 256):
+        phi = 2.0 * np.pi * np.arange(m) / m
+        clear = np.array([_sigma_min_lower(T22, c + R * np.exp(1j * f)) for f in phi]) - eta
+        chord = 2.0 * R * np.sin(np.pi / m)
+        if np.all(clear > 0.0) and np.all(clear + np.roll(clear, -1) > chord):
+            return True
+        if np.any(clear <= 0.0):
+            return False
+    return False
 
 
 def _cluster_radius(schur, members, lam, eta):
@@ -338,7 +382,9 @@ def _cluster_radius(schur, members, lam, eta):
     cluster always can).  The cluster is isolated when
     ``sigma_min(cI - T22) > eta1 + reach`` (``c`` its centre, ``reach`` the
     radius of a disk about ``c`` holding every circle; ``sigma_min`` is
-    1-Lipschitz in z), ``sigma_min`` bounded below by ``1 / |(cI - T22)^-1|_F``.  A member's radius is the distance from it to its
+    1-Lipschitz in z), ``sigma_min`` bounded below by ``1 / |(cI - T22)^-1|_F``,
+    or else when ``sigma_min(zI - T22) > eta1`` on every circle
+    (:func:`_circle_clear`) and no eigenvalue of ``T22`` lies inside one.  A member's radius is the distance from it to its
     circle's far side, plus the distance of the members from the Schur form's
     eigenvalues (two eigensolvers split a defective block differently).
     """
@@ -397,11 +443,12 @@ def _cluster_radius(schur, members, lam, eta):
         group[group == group[others[np.argmin(np.abs(t[others] - c))]]] = failed
     centre = t.mean()
     reach = max(abs(c - centre) + R for c, R in disks.values())
-    if T22 is not None:
-        # sigma_min of a triangular matrix >= 1 / |its inverse|_F
-        inv, info = ztrtri(centre * np.eye(n - k) - T22, lower=0)
-        if info != 0 or not eta1 + reach < 1.0 / np.linalg.norm(np.triu(inv), "fro"):
-            return None
+    if T22 is not None and not _sigma_min_lower(T22, centre) > eta1 + reach:
+        # the disk about the centre is not clear of T22: each circle then
+        t22 = np.diag(T22)
+        for c, R in disks.values():
+            if np.any(np.abs(t22 - c) <= R) or not _circle_clear(T22, c, R, eta1):
+                return None
     # each member of lam: the circle of the Schur eigenvalue nearest it
     near = np.argmin(np.abs(lam[members][:, None] - t[None, :]), axis=1)
     mismatch = float(d[pick].max())
