@@ -162,3 +162,16 @@ def test_semisimple_repeated_eigenvalues_are_decided():
     sp = spectrum(mix(A0, seed=11))
     assert list(sp.kind) == ["stable"] * 9 and sp.verdict == "stable"
     assert np.all(sp.radius < 1e-9)
+
+
+def test_equal_defective_blocks_among_many_poles():
+    # six identical 2-blocks at -1 (equal actuators with a double pole) among 160
+    # simple poles in [-5, -0.1], mixed by a random similarity (cond ~ 500)
+    rng = np.random.default_rng(0)
+    others = rng.uniform(-5.0, -0.1, 160)
+    A0 = scipy.linalg.block_diag(*[jordan(-1.0, 2)] * 6, np.diag(others))
+    V = rng.standard_normal((172, 172))
+    sp = spectrum(V @ A0 @ np.linalg.inv(V))
+    check(sp, [(-1.0, 12)] + [(e, 1) for e in others])
+    assert sp.verdict == "stable" and sp.n_origin == 0 and sp.n_axis == 0
+    assert sp.max_real == pytest.approx(others.max(), rel=1e-6)
