@@ -463,9 +463,12 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
     ``kappa_i first_order`` (eigenvalues inside each other's disks start as
     one cluster).  While two clusters' disks overlap, the closest such pair
     is merged and the merged cluster gets :func:`_cluster_radius`; a cluster
-    that cannot be isolated (``inf``) merges on.  The whole spectrum as one
-    cluster always has a finite bound, so this ends with disjoint clusters.
+    that cannot be isolated (``inf``) merges on (one of more than
+    :data:`MAX_GROUPED` takes in as many eigenvalues again, nearest first).
+    The whole spectrum as one cluster always has a finite bound, so this ends
+    with disjoint clusters.
     A complex pair's members then get the larger of their two radii.
+    Returns the radii and each eigenvalue's cluster label.
     """
     n = lam.size
     with np.errstate(invalid="ignore", over="ignore"):
@@ -490,7 +493,16 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
         if not overlap.any():
             break
         i, j = np.unravel_index(np.argmin(np.where(overlap, dist, np.inf)), dist.shape)
-        label[label == label[j]] = label[i]
+        members = np.flatnonzero(label == label[i])
+        if members.size > MAX_GROUPED and np.isinf(radius[i]):
+            # a large cluster that failed takes in as many again, nearest first
+            # (a cascade of single merges would cost about n^5)
+            out = np.flatnonzero(label != label[i])
+            near = out[np.argsort(dist[np.ix_(members, out)].min(axis=0))[:members.size]]
+            for m in np.unique(label[near]):
+                label[label == m] = label[i]
+        else:
+            label[label == label[j]] = label[i]
         members = np.flatnonzero(label == label[i])
         if schur is None:
             schur = scipy.linalg.schur(Ab, output="complex")
@@ -499,7 +511,7 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
     for i in np.flatnonzero(lam.imag != 0.0):             # conjugates: one radius
         j = int(np.argmin(np.abs(lam - lam[i].conjugate())))
         radius[i] = radius[j] = max(radius[i], radius[j])
-    return radius
+    return radius, label
 
 
 def _kinds(lam, radius) -> np.ndarray:
@@ -557,8 +569,12 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
     Ab, T = balance(A)
     norm = float(np.linalg.norm(Ab, "fro"))
     lam, yl, xr, kappa = _eig(Ab)
-    radius = _radii(Ab, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
+    radius, label = _radii(Ab, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
     kind = _kinds(lam, radius)
+    if n > MAX_GROUPED and np.all(label == label[0]):
+        # no cluster could be isolated: the bound is Henrici's for the whole
+        # matrix, loose enough to hold 0 for all; undecided, never neutral
+        kind[kind == "origin"] = "axis"
     order = np.lexsort((lam.imag, lam.real))
     right = left = None
     if vectors:

@@ -97,9 +97,9 @@ def check(sp, truths):
         if off_axis:                    # one decision per union of disks: the true side
             assert kinds == {true_side(mu)}, (mu, kinds)
             decided.append(true_side(mu))
-        else:                           # undecided: origin where its own disk holds 0
+        else:                           # undecided: origin only where its own disk holds 0
             at_origin = np.abs(lam) <= r
-            assert np.all(sp.kind[members & at_origin] == "origin"), (mu, kinds)
+            assert kinds <= {"axis", "origin"}, (mu, kinds)
             assert np.all(sp.kind[members & ~at_origin] == "axis"), (mu, kinds)
     return decided
 
@@ -175,3 +175,19 @@ def test_equal_defective_blocks_among_many_poles():
     check(sp, [(-1.0, 12)] + [(e, 1) for e in others])
     assert sp.verdict == "stable" and sp.n_origin == 0 and sp.n_axis == 0
     assert sp.max_real == pytest.approx(others.max(), rel=1e-6)
+
+
+def test_a_matrix_bounded_as_one_cluster_is_undecided_never_stable():
+    # 20 equal defective 2-blocks at -1 among 160 poles, similarity of condition
+    # ~500: no smaller cluster can be isolated at this backward error, and
+    # Henrici's bound for the whole matrix holds 0 for every eigenvalue
+    rng = np.random.default_rng(0)
+    for c in (3, 6, 10):                # the draws of the cases before it
+        rng.uniform(-5.0, -0.1, 160)
+        rng.standard_normal((2 * c + 160, 2 * c + 160))
+    others = rng.uniform(-5.0, -0.1, 160)
+    A0 = scipy.linalg.block_diag(*[jordan(-1.0, 2)] * 20, np.diag(others))
+    V = rng.standard_normal((200, 200))
+    sp = spectrum(V @ A0 @ np.linalg.inv(V))
+    check(sp, [(-1.0, 40)] + [(e, 1) for e in others])
+    assert sp.verdict != "stable" and sp.n_origin < 200
