@@ -536,6 +536,47 @@ def _kinds(lam, radius) -> np.ndarray:
     return kind
 
 
+def _neutral_only_at_zero_mean(Ab, lam, radius, kind, first_order) -> np.ndarray:
+    """An undecided group of several eigenvalues is neutral only where their mean is 0.
+
+    A disk that holds 0 cannot tell a Jordan block at the origin from one at
+    ``+1e-2`` whose bound reaches past 0; but the mean of a cluster's
+    eigenvalues (the trace of its restriction over k) moves only to first
+    order, by at most ``|P| |E|`` (``P`` the cluster's spectral projector,
+    ``|P| = 1 / s`` with ``s`` from LAPACK ``ztrsen``).  A group of overlapping
+    disks that reaches 0 keeps its ``"origin"`` members only when
+    ``|mean| <= TOL_FACTOR eps |Ab|_F / s``; otherwise all of it is ``"axis"``
+    (undecided, verdict marginal), never neutral.
+    """
+    n = lam.size
+    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
+    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
+                                                        directed=False)
+    schur = None
+    for c in np.unique(comp):
+        members = np.flatnonzero(comp == c)
+        if members.size < 2 or not np.any(kind[members] == "origin"):
+            continue
+        s = 1.0
+        if members.size < n:
+            if schur is None:
+                schur = scipy.linalg.schur(Ab, output="complex")
+            T, Q = schur
+            d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
+            select = np.zeros(n, dtype=np.int32)
+            select[np.argsort(d, kind="stable")[:members.size]] = 1
+            lwork, _ = ztrsen_lwork(select, T, job="E")
+            _, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+                                            lwork=max(int(lwork.real), 1))
+            if info != 0 or m != members.size:
+                s = 0.0
+        with np.errstate(divide="ignore"):
+            bound = first_order / s if s > 0.0 else np.inf
+        if not abs(lam[members].mean()) <= bound or not np.isfinite(bound):
+            kind[members] = "axis"
+    return kind
+
+
 def spectrum(A, vectors: bool = True) -> Spectrum:
     """Classify the eigenvalues of ``A`` (see the module docstring).
 
@@ -571,6 +612,7 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
     lam, yl, xr, kappa = _eig(Ab)
     radius, label = _radii(Ab, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
     kind = _kinds(lam, radius)
+    kind = _neutral_only_at_zero_mean(Ab, lam, radius, kind, TOL_FACTOR * _EPS * norm)
     if n > MAX_GROUPED and np.all(label == label[0]):
         # no cluster could be isolated: the bound is Henrici's for the whole
         # matrix, loose enough to hold 0 for all; undecided, never neutral

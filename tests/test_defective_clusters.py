@@ -101,6 +101,9 @@ def check(sp, truths):
             at_origin = np.abs(lam) <= r
             assert kinds <= {"axis", "origin"}, (mu, kinds)
             assert np.all(sp.kind[members & ~at_origin] == "axis"), (mu, kinds)
+            if mu != 0:                 # a block off the origin is never neutral: the
+                assert kinds == {"axis"}, (mu, kinds)   # verdict says marginal, not stable
+                assert sp.verdict != "stable", (mu, sp.verdict)
     return decided
 
 
@@ -191,3 +194,15 @@ def test_a_matrix_bounded_as_one_cluster_is_undecided_never_stable():
     sp = spectrum(V @ A0 @ np.linalg.inv(V))
     check(sp, [(-1.0, 40)] + [(e, 1) for e in others])
     assert sp.verdict != "stable" and sp.n_origin < 200
+
+
+@pytest.mark.parametrize("mu", [1e-2, -1e-2])
+@pytest.mark.parametrize("s", [1e-4, 1.0, 1e4])
+def test_a_block_whose_bound_reaches_the_origin_is_undecided_not_neutral(mu, s):
+    # a 6-block at +-0.01 s: its bound ~ (2 eps)^(1/6) s holds 0, so no disk can tell it
+    # from an integrator; the mean of its eigenvalues (exactly mu s, a first-order
+    # quantity) can.  Before: "origin" x6 and the verdict "stable" for an unstable block.
+    A = mix(s * jordan(mu, 6), 7)
+    sp = spectrum(A)
+    assert np.any(np.abs(sp.eigenvalues) <= sp.radius)      # the bound reaches the origin
+    assert set(sp.kind) == {"axis"} and sp.verdict == "marginal"
