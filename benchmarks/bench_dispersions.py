@@ -8,7 +8,7 @@ Run from the repository root (after ``flixpy run examples/Space_Plane``)::
 Four measurements, each printed with the machine's load average (``os.getloadavg``) before
 and after, since the development machine is shared:
 
-1. **Full run**: ``examples/Space_Plane/Dispersions/Dispersions_T82.Inp`` (25 dispersed
+1. **Full run**: ``examples/Space_Plane/Dispersions/Dispersions_T82.Inp`` (24 dispersed
    parameters; every case rebuilt from the input through ``Rebuilder`` with the vehicle,
    modal data and actuator replaced, all three loops' margins, the example's requirements
    checked, one results file) with ``--cases`` cases on local worker processes, one per

@@ -129,7 +129,9 @@ def dispersions(file, dataset, n_cases, seed, workers, scheduler, require, n_gri
     checks the requirements, and writes one results file (HDF5: one row per
     case and loop) and the charts of the margins.  Prints, per loop and
     requirement, the pass fraction and the order-statistics statement it
-    supports, the worst cases and the parameter that drives each margin most.
+    supports, the worst cases and the parameter that drives each margin most (its
+    Spearman rho and p-value; named only when significant over the parameters).  A
+    parameter line that changes nothing in the analysed system is refused.
     Case k draws from its own random stream, so the results do not depend on
     the workers.  Exit status 1 when some case fails a requirement.
     See docs/dispersions.md.

@@ -213,3 +213,102 @@ def test_a_grid_larger_than_the_limit(capsys):
             main(argv)
         assert e.value.code == 2, argv                    # a usage error
         assert "Traceback" not in capsys.readouterr().err
+
+
+# ---- a parameter line whose range leaves the analysed system unchanged (issue 23, item 4)
+
+def test_a_mode_slope_the_gyro_does_not_sense_is_refused_at_its_line(tmp_path, capsys):
+    """The modes are pitch-plane modes: the pitch gyro reads the mode-1 slope sigma_y in its
+    row of C, the yaw gyro reads no flex state at all (it senses sigma_z, 0 in every mode), so
+    dispersing 'Gyro No 3 sigma_y' changes nothing; the run refuses it at its line, one line,
+    exit 1, and writes nothing.  The pitch gyro's line is accepted."""
+    from flixpy.runner import Rebuilder
+
+    rb = Rebuilder(T82, until="Open-Loop System at T=82 sec")
+    vehicle = rb.nominal.system("Space-Plane Launch Vehicle at T=82 sec (Max-Q), with Slosh and Flex")
+    flex = [j for j, s in enumerate(vehicle.states) if s.startswith("Flex Mode")]
+    pitch, yaw = (vehicle.outputs.index(f"Rate-Gyro # {k}, {a} Rate (Body) (rad/sec)")
+                  for k, a in ((2, "Pitch"), (3, "Yaw")))
+    assert vehicle.C[pitch, vehicle.states.index("Flex Mode 1 Rate (eta_dot-1)")] == -0.025744
+    assert not vehicle.C[yaw, flex].any()
+
+    good = "modal data mode 1 shape Gyro No 2 sigma_y : normal 3sigma 20% truncated at 3 sigma\n"
+    idle = "modal data mode 1 shape Gyro No 3 sigma_y : normal 3sigma 20% truncated at 3 sigma\n"
+    assert load_job(write(tmp_path, good)).plan.lines[0].name.endswith("Gyro No 2 sigma_y")
+    path = write(tmp_path, good + idle)
+    out = tmp_path / "r.h5"
+    with pytest.raises(SystemExit) as e:
+        main(["dispersions", str(path), "--out", str(out), "--no-plots", "-q", "-w", "1"])
+    assert e.value.code == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err
+    assert err.startswith("flixpy: error: d.Inp:10: dispersion 'Dispersions at T=82 sec': modal data "
+                          "'Space-Plane Launch Vehicle Pitch Flex Modes' mode 1 shape Gyro No 3 sigma_y: "
+                          "'Open-Loop System at T=82 sec' is the same at both ends of this line's range"), err
+    assert err.endswith("expected a parameter the analysed system depends on; remove the line")
+    assert not out.exists()
+
+
+LAGS = """SYSTEM OF TRANSFER FUNCTIONS ...
+Two Lags
+! block 2 reads block 1 through a gain that is 0 at nominal
+Continuous
+TF. Block # 1 1/(s+1)                      Order of Numer, Denom=  0  1
+Numer  0.0  1.0
+Denom  1.0  1.0
+TF. Block # 2 1/(s+2)                      Order of Numer, Denom=  0  1
+Numer  0.0  1.0
+Denom  1.0  2.0
+Block #, from Input #, Gain
+  1  1  1.0   Kin
+  2  1  -3.0  Kdirect
+Block #, from Block #, Gain
+  2  1  0.0   Kcross
+Outpt #, from Block #, Gain
+  1  2  1.0
+"""
+LAGS_DISPERSION = """DISPERSION ANALYSIS ........
+Interaction
+Input File          : lags.Inp
+System to Analyse   : Two Lags
+Number of Cases     : 4
+Base Seed           : 1
+{lines}"""
+
+
+@pytest.mark.parametrize("lines,refused", [
+    # block 1 reaches the output only through Kcross = 0: alone, its gain changes nothing
+    ("transfer functions block 1 numer 2 : uniform -10% +10%\n", 7),
+    ("transfer functions block 1 numer 2 : normal sigma 5%\n", 7),
+    ("transfer functions gain Kdirect : normal sigma 1%\n"
+     "transfer functions block 1 numer 2 : vertex -10% +10%\n", 8),
+    ("transfer functions gain Kdirect : uniform -10% +10%\n"
+     "transfer functions block 1 numer 2 : uniform -10% +10%\n", 8),
+    # ... but with Kcross dispersed too it does: both lines are kept
+    ("transfer functions block 1 numer 2 : uniform -10% +10%\n"
+     "transfer functions gain Kcross : uniform 0 0.5\n", None),
+    ("transfer functions gain Kcross : normal sigma 0.1\n"
+     "transfer functions block 1 numer 2 : normal sigma 5% truncated at 2 sigma\n", None),
+])
+def test_a_line_is_refused_only_when_no_value_of_the_others_lets_it_act(tmp_path, lines, refused):
+    """The closed form: y = x2, x2' = -2 x2 - 3 u + Kcross * (n x1), x1' = -x1 + u, so the
+    numerator n of block 1 enters A as Kcross * n: no effect while Kcross = 0, an effect once
+    Kcross is dispersed."""
+    (tmp_path / "lags.Inp").write_text(LAGS)
+    path = tmp_path / "d.Inp"
+    path.write_text(LAGS_DISPERSION.format(lines=lines))
+    if refused is None:
+        job = load_job(path)
+        assert len(job.plan.lines) == 2
+        return
+    with pytest.raises(FlixpyError) as e:
+        load_job(path)
+    assert str(e.value).startswith(f"d.Inp:{refused}: dispersion 'Interaction': transfer functions "
+                                   "'Two Lags' block 1 numer 2: 'Two Lags' is the same at both ends")
+
+
+def test_the_example_files_disperse_only_parameters_that_act():
+    for t in (56, 82, 108):
+        job = load_job(ROOT / f"examples/Space_Plane/Dispersions/Dispersions_T{t}.Inp")
+        names = job.parameter_names
+        assert len(names) == 24 and not any("Gyro No 3" in n for n in names)

@@ -32,7 +32,8 @@ from scipy import stats as sps
 from .dispersion_results import Results
 
 __all__ = ["cases_needed", "pass_probability_bound", "tolerance_bound", "RequirementStat",
-           "MarginStat", "LoopStats", "summarize", "summary_text", "WORSE"]
+           "MarginStat", "LoopStats", "summarize", "summary_text", "spearman", "WORSE",
+           "DRIVER_ALPHA"]
 
 #: Which way a margin column gets worse: -1 smaller is worse, +1 larger is
 #: worse (a gain-reduction margin closer to 0 dB, a larger real part),
@@ -43,6 +44,10 @@ WORSE = {"gm_increase_db": -1, "gm_reduction_db": +1, "pm_deg": 0, "delay_margin
 REPORTED = {"gm_increase_db": "GM increase (dB)", "gm_reduction_db": "GM reduction (dB)",
             "pm_deg": "PM (deg)", "delay_margin_s": "delay margin (s)",
             "disk_alpha": "disk margin alpha", "closed_loop_max_real": "closed-loop max Re (1/s)"}
+#: A parameter is named a margin's driver only when its Spearman rank correlation with the
+#: margin is significant at this level after a Bonferroni correction over the run's
+#: parameters: two-sided p-value < DRIVER_ALPHA / (number of parameters).
+DRIVER_ALPHA = 0.01
 
 
 def cases_needed(p: float, c: float, failures: int = 0) -> int:
@@ -125,9 +130,17 @@ class MarginStat:
     worst: float
     worst_case: int | None
     bound: tuple | None            # tolerance_bound at the target, or None
-    driver: str | None             # the parameter with the largest |Spearman rho|
-    rho: float | None
-    rhos: dict = field(default_factory=dict)
+    driver: str | None             # the parameter with the largest |Spearman rho|, if significant
+    rho: float | None              # its rho and two-sided p-value (None: no driver)
+    p_value: float | None = None
+    rhos: dict = field(default_factory=dict)       # parameter -> Spearman rho
+    p_values: dict = field(default_factory=dict)   # parameter -> two-sided p-value of its rho
+    alpha: float = DRIVER_ALPHA    # the Bonferroni-corrected level a driver's p-value is below
+
+    @property
+    def strongest(self) -> str | None:
+        """The parameter with the largest |rho|, significant or not (None: no rho)."""
+        return max(self.rhos, key=lambda k: abs(self.rhos[k])) if self.rhos else None
 
 
 @dataclass
@@ -185,13 +198,16 @@ def summarize(res: Results) -> list[LoopStats]:
             key = v if w < 0 else (-v if w > 0 else np.abs(v))
             key = np.where(ok, key, np.inf)
             at = int(np.argmin(key))
-            rhos = _spearman(res.values[rows][ok], v[ok], res.parameters)
-            drv = max(rhos, key=lambda k: abs(rhos[k])) if rhos else None
+            rhos, pvals = spearman(res.values[rows][ok], v[ok], res.parameters)
+            alpha = DRIVER_ALPHA / max(len(res.parameters), 1)
+            top = max(rhos, key=lambda k: abs(rhos[k])) if rhos else None
+            drv = top if top is not None and pvals[top] < alpha else None
             nom = res.nominal["margins"][nominal_rows, j]
             ls.margins.append(MarginStat(
                 col, float(nom[0]) if nom.size else math.nan, float(np.nanmin(v)),
                 float(np.nanmedian(v)), float(np.nanmax(v)), float(v[at]), int(res.case[rows][at]),
-                tolerance_bound(v, p, c, w), drv, rhos.get(drv) if drv else None, rhos))
+                tolerance_bound(v, p, c, w), drv, rhos[drv] if drv else None,
+                pvals[drv] if drv else None, rhos, pvals, alpha))
         out.append(ls)
     return out
 
@@ -205,18 +221,24 @@ def _slack(res, rows, j) -> dict:
     return out
 
 
-def _spearman(X, y, names) -> dict:
-    out = {}
+def spearman(X, y, names) -> tuple[dict, dict]:
+    """Spearman's rank correlation of ``y`` with every column of ``X`` and its two-sided
+    p-value (:func:`scipy.stats.spearmanr`: the t-approximation, ``t = rho sqrt((n - 2) /
+    (1 - rho^2))`` with ``n - 2`` degrees of freedom).  Returns ``(rho, p)``, dicts keyed by
+    ``names``; a constant column (or ``y``, or fewer than 3 samples) has neither."""
+    rhos, ps = {}, {}
     if y.size < 3 or np.ptp(y) == 0:
-        return out
+        return rhos, ps
     for i, name in enumerate(names):
         x = X[:, i]
         if np.ptp(x) == 0:
             continue
-        rho = sps.spearmanr(x, y).statistic
-        if np.isfinite(rho):
-            out[name] = float(rho)
-    return out
+        r = sps.spearmanr(x, y)
+        if np.isfinite(r.statistic):
+            rhos[name] = float(r.statistic)
+            ps[name] = (float(r.pvalue) if np.isfinite(r.pvalue)
+                        else 0.0 if abs(r.statistic) == 1.0 else 1.0)
+    return rhos, ps
 
 
 def _pct(x) -> str:
@@ -290,15 +312,36 @@ def summary_text(res: Results, loop_stats: list[LoopStats] | None = None, worst:
                        f"{_pct(ls.all_p_low)} at {conf}: {100 * p:g} % {verdict}")
         if ls.margins:
             out.append(f"  {'margin':<26s} {'nominal':>9s} {'min':>9s} {'median':>9s} {'max':>9s}"
-                       f"  {f'bound {100 * p:g} %/{conf}':>22s}  driven most by")
+                       f"  {f'bound {100 * p:g} %/{conf}':>22s}  driven most by (Spearman rho, p)")
         for s_ in ls.margins:
             bound = f"{s_.bound[0]:.4g} ({_ordinal(s_.bound[1])} worst)" if s_.bound else "-"
-            drv = f"{_short(s_.driver)} (rho {s_.rho:+.2f})" if s_.driver else "-"
+            drv = _driver_text(s_)
             out.append(f"  {REPORTED[s_.name]:<26s} {s_.nominal:9.4g} {s_.minimum:9.4g} "
                        f"{s_.median:9.4g} {s_.maximum:9.4g}  {bound:>22s}  {drv}")
         for k, why in _worst_cases(ls, worst):
             out.append(f"  case {k} ({why}): {_values_text(res, k)}")
+    if any(ls.margins for ls in st):
+        n_par = len(res.parameters)
+        out.append("")
+        out.append(f"A driver is named when its rank correlation is significant: two-sided p < "
+                   f"{DRIVER_ALPHA:g}/{n_par} = {DRIVER_ALPHA / max(n_par, 1):.2g} (Bonferroni over "
+                   f"the {n_par} parameters); 'none' shows the strongest rho, not significant.")
     return "\n".join(out)
+
+
+def _p_text(x: float) -> str:
+    return "p < 1e-99" if x < 1e-99 else f"p {x:.2g}"
+
+
+def _driver_text(s: MarginStat) -> str:
+    """The driver column: ``Xcg (rho +0.61, p 2e-12)``, or the strongest rho marked as not
+    significant, or ``-`` (no rho at all)."""
+    if s.driver:
+        return f"{_short(s.driver)} (rho {s.rho:+.2f}, {_p_text(s.p_value)})"
+    top = s.strongest
+    if top is None:
+        return "-"
+    return f"none (strongest {_short(top)}: rho {s.rhos[top]:+.2f}, {_p_text(s.p_values[top])})"
 
 
 def _worst_cases(ls: LoopStats, n: int) -> list:

@@ -247,6 +247,7 @@ def load_job(path, *, title: str | None = None, requirements=None, n_cases: int 
         raise FlixpyError(f"System to Analyse: '{ol.title}' has {ol.n_inputs} inputs and "
                           f"{ol.n_outputs} outputs; the loops need one input and one output each",
                           line=d.system.line, **where)
+    _refuse_ineffective(rb, ol.title, plan.lines, where)
     req, req_path = None, None
     if requirements is not None:
         req_path = str(requirements)
@@ -265,6 +266,25 @@ def load_job(path, *, title: str | None = None, requirements=None, n_cases: int 
                requirements_path=req_path, omega=omega, loops=list(ol.inputs),
                condition=condition_of(ol.title), target=tuple(d.target),
                text=_read_text(d, path))
+
+
+def _refuse_ineffective(rb: Rebuilder, system: str, lines, where: dict) -> None:
+    """One located error for the first parameter line whose range leaves the analysed
+    system unchanged (:func:`flixpy.dispersion.effect.ineffective_lines`)."""
+    from .effect import ineffective_lines, range_ends
+
+    idle = ineffective_lines(rb, system, lines)
+    if not idle:
+        return
+    d = idle[0]
+    lo, hi = range_ends(d)
+    more = [str(x.spec.line) for x in idle[1:]]
+    raise FlixpyError(f"{d.name}: '{system}' is the same at both ends of this line's range "
+                      f"({lo:.6g} and {hi:.6g}) as at the nominal {d.nominal:.6g} (A, B, C, D "
+                      "identical): expected a parameter the analysed system depends on; remove "
+                      "the line" + (f" (line{'s' if len(more) > 1 else ''} {', '.join(more)} "
+                                    "likewise)" if more else ""),
+                      line=d.spec.line, **where)
 
 
 def _load_requirements(path):
