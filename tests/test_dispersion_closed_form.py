@@ -98,7 +98,7 @@ def test_the_command_writes_charts_and_prints_the_statement(run, tmp_path, capsy
     assert "needs 1705 draws without a failure" in out
     gm = next(line for line in out.splitlines() if line.strip().startswith("GM increase (dB)"))
     assert gm.split()[3] == f"{gm_db(2.0):.4g}"                     # the nominal, in the table
-    assert gm.endswith("transfer functions gain Kloop (rho +1.00, p < 1e-99)")   # rho 1: t infinite
+    assert gm.endswith("transfer functions gain Kloop (rho +1.00, p < 1e-300)")   # rho 1: t infinite
     assert "dispersions: 8/8 cases (100 %)" in err and "cases/s" in err
     assert not list(tmp_path.glob("*.png"))
 

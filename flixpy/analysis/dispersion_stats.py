@@ -18,6 +18,11 @@ margin that a fraction ``p`` of the cases exceeds (a tolerance bound).
 The unit of the statistics is the Monte Carlo draw: with vertex parameters a
 draw passes when it passes at every corner.  A case that failed to build or
 analyse counts as a failure of every requirement.
+
+A margin's driver is the parameter of largest ``|rho|`` (Spearman's rank
+correlation over the cases) only when that rho is significant: two-sided
+p-value below :data:`DRIVER_ALPHA` divided by the number of parameters (a
+Bonferroni correction), so that noise is named in at most 1 % of the runs.
 """
 
 from __future__ import annotations
@@ -330,7 +335,7 @@ def summary_text(res: Results, loop_stats: list[LoopStats] | None = None, worst:
 
 
 def _p_text(x: float) -> str:
-    return "p < 1e-99" if x < 1e-99 else f"p {x:.2g}"
+    return "p < 1e-300" if x < 1e-300 else f"p {x:.2g}"     # 0: |rho| = 1 (t infinite)
 
 
 def _driver_text(s: MarginStat) -> str:
