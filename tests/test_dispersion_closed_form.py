@@ -187,5 +187,6 @@ def test_the_report_has_a_section_for_the_results(tmp_path):
     page = (tmp_path / "report.html").read_text()
     assert "<h2 id='dispersions'>Dispersion analyses</h2>" in page
     assert "Dispersion analysis &#x27;Loop Gain Dispersion&#x27;" in page
+    assert "transfer functions gain Kloop (rho +1.00, p &lt; 1e-300)" in page    # drivers with p
     assert page.count("data:image/svg+xml;base64,") >= 2   # the condition's charts and ours
     assert "alt='Roll TVC" not in page and "src='data:image/svg+xml;base64," in page     # ours
