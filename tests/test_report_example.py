@@ -67,7 +67,11 @@ def test_report_numbers_are_the_margins_commands_on_all_21_loops(example, page, 
             assert r[1] == m["loop_name"]
             assert r[2] == at(m["gm_high_db"], m["gm_high_frequency"])
             assert r[3] == at(m["gm_low_db"], m["gm_low_frequency"])
-            assert r[4] == at(m["pm_deg"], m["pm_frequency"], ".1f")
+            pm = m["pm_deg"]                      # size and direction, as margins --json says
+            assert r[4] == ("–" if pm is None else
+                            f"{abs(pm):.1f} deg" + ("" if m["pm_direction"] == "none"
+                                                     else f" {m['pm_direction']}")
+                            + f" @ {m['pm_frequency']:.4g}")
             assert r[5] == ("–" if m["delay_margin"] is None else f"{m['delay_margin']:.3g}")
             assert r[7] == f"{len(m['gain_crossovers'])} / {len(m['phase_crossovers'])}"
             assert r[8].split()[0].lower() == m["closed_loop_verdict"]
