@@ -1,7 +1,7 @@
 """flixpy's TOML files (requirements, tune files): read and decoded, errors located.
 
-Both kinds are TOML (Python 3.11 ``tomllib``; on 3.10 the ``tomli`` package
-when installed, otherwise reading one is an error that says so).  A file
+Both kinds are TOML, read with the standard library's ``tomllib`` (flixpy
+needs Python 3.11 or later).  A file
 that cannot be read, or is not valid TOML, is one :class:`FlixpyError`
 naming the file, and the line for a syntax error.  What the tables mean is
 the business of each kind's module (:mod:`flixpy.analysis.requirements`,
@@ -11,6 +11,7 @@ the business of each kind's module (:mod:`flixpy.analysis.requirements`,
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
 
 from .errors import FlixpyError
@@ -58,18 +59,17 @@ def parse_toml(text: str, source: str, what: str) -> dict:
     source : str
         The file name the errors name.
     what : str
-        The kind of file, for the message when no TOML reader is installed.
+        The kind of file (kept for the callers; every Python flixpy runs on
+        has ``tomllib``).
 
     Raises
     ------
     FlixpyError
-        "not valid TOML: ..." naming ``source`` and the line, or that no
-        TOML reader is installed (Python 3.10 without ``tomli``).
+        "not valid TOML: ..." naming ``source`` and the line.
     """
-    toml = _toml(what)
     try:
-        return toml.loads(text)
-    except toml.TOMLDecodeError as exc:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         m = _AT_LINE.search(str(exc))
         msg = _AT_LINE.sub("", str(exc))
         raise FlixpyError(f"not valid TOML: {msg}", file=source,
@@ -78,18 +78,6 @@ def parse_toml(text: str, source: str, what: str) -> dict:
         m = _LONG_NUMBER.search(text)
         raise FlixpyError(f"not valid TOML: a whole number of more than {_INT_DIGITS} digits",
                           file=source, line=text.count("\n", 0, m.start()) + 1 if m else None) from None
-
-
-def _toml(what: str):
-    try:
-        import tomllib
-    except ImportError:                     # Python 3.10
-        try:
-            import tomli as tomllib         # type: ignore[no-redef]
-        except ImportError:
-            raise FlixpyError(f"reading a {what} needs Python 3.11 (tomllib) or the 'tomli' "
-                              "package on Python 3.10") from None
-    return tomllib
 
 
 def as_float(v) -> float | None:

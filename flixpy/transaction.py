@@ -23,8 +23,8 @@ in step 2 or 3, the process leaves temporary files and no journal: the targets
 are all old, and :func:`remove_stale_temps` deletes the leftovers of a
 process that no longer exists.
 
-:class:`FileLock` is the advisory lock (``fcntl.flock``) that keeps two
-runs from writing the same systems file at once.
+:class:`FileLock` (:mod:`flixpy.filelock`, imported here) is the lock that
+keeps two runs from writing the same systems file at once.
 """
 
 from __future__ import annotations
@@ -34,14 +34,12 @@ import json
 import os
 import re
 import secrets
-import socket
 import stat
-import sys
-import time
 from pathlib import Path
 from typing import Callable
 
 from .errors import FlixpyError
+from .filelock import FileLock, windows_pid_alive
 
 __all__ = ["Transaction", "FileLock", "recover", "remove_stale_temps", "write_file",
            "os_error", "check_regular_file", "check_folder", "check_target", "journal_path",
@@ -127,7 +125,7 @@ def check_folder(folder, hint: str = "") -> None:
         try:
             if os.statvfs(folder).f_flag & os.ST_RDONLY:
                 code = errno.EROFS
-        except OSError:
+        except (OSError, AttributeError):       # AttributeError: no statvfs (Windows)
             pass
         raise os_error(OSError(code, os.strerror(code)), folder / "x", hint)
 
@@ -170,7 +168,7 @@ def _write_temp(target: Path, data: bytes) -> Path:
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
     fd = os.open(tmp, flags, 0o666)          # the umask applies: the default mode
     try:
-        if old is not None:
+        if old is not None and hasattr(os, "fchown"):   # POSIX; Windows has no modes to keep
             os.fchmod(fd, stat.S_IMODE(old.st_mode))
             if (old.st_uid, old.st_gid) != (os.geteuid(), os.getegid()):
                 try:
@@ -418,6 +416,8 @@ def recover(journal, log: Callable[[str], None] = _quiet) -> list[Path]:
 def _pid_alive(pid: int) -> bool:
     if pid == os.getpid():
         return True
+    if os.name == "nt":                 # there os.kill(pid, 0) would end the process
+        return windows_pid_alive(pid)
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -472,104 +472,3 @@ def lock_path(target) -> Path:
     and ``.Qdr`` forms)."""
     target = Path(target)
     return target.with_name(f".{target.stem}.flixpy-lock")
-
-
-class FileLock:
-    """An advisory exclusive lock (``fcntl.flock``) on a lock file.
-
-    The lock file holds who has the lock (pid, host, command, start); a
-    second process waits, saying once who it waits for, and after
-    ``timeout`` seconds (None: no limit) gives up with a
-    :class:`FlixpyError`.  The lock file is deleted on release.
-
-    Parameters
-    ----------
-    path : path-like
-        The lock file (see :func:`lock_path`).
-    what : str
-        What is locked, for messages (e.g. the systems file's name).
-    """
-
-    def __init__(self, path, what: str, log: Callable[[str], None] = _quiet,
-                 timeout: float | None = None, hint: str = ""):
-        self.path = Path(path)
-        self.what = what
-        self.log = log
-        self.timeout = timeout
-        self.hint = hint
-        self.fd: int | None = None
-
-    def __enter__(self) -> "FileLock":
-        self.acquire()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
-    def acquire(self) -> None:
-        import fcntl
-
-        t0 = time.monotonic()
-        said = False
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
-                             | getattr(os, "O_NOFOLLOW", 0), 0o666)
-            except OSError as e:
-                raise os_error(e, self.path, self.hint) from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as e:
-                if e.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    os.close(fd)
-                    raise os_error(e, self.path, self.hint) from None
-                holder = _read_holder(fd)
-                os.close(fd)
-                waited = time.monotonic() - t0
-                if self.timeout is not None and waited >= self.timeout:
-                    raise FlixpyError(f"{self.what}: another flixpy process is writing it "
-                                      f"({holder}); gave up after {waited:.0f} s") from None
-                if not said:
-                    self.log(f"{self.what}: waiting for another flixpy process to finish "
-                             f"writing it ({holder})")
-                    said = True
-                time.sleep(0.05)
-                continue
-            # the file we locked must still be the lock file (a holder that
-            # finished deletes it; then lock the new one)
-            try:
-                same = os.stat(self.path, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if not same:
-                os.close(fd)
-                continue
-            break
-        self.fd = fd
-        info = {"pid": os.getpid(), "host": socket.gethostname(),
-                "command": " ".join(os.path.basename(a) if i == 0 else a
-                                    for i, a in enumerate(sys.argv)),
-                "since": time.strftime("%Y-%m-%d %H:%M:%S")}
-        try:
-            os.ftruncate(fd, 0)
-            _write_all(fd, json.dumps(info).encode("ascii") + b"\n")
-        except OSError as e:
-            self.release()
-            raise os_error(e, self.path, self.hint) from None
-
-    def release(self) -> None:
-        if self.fd is None:
-            return
-        _unlink(self.path)          # still holding the lock: nobody else has it
-        os.close(self.fd)           # closing releases the lock
-        self.fd = None
-
-
-def _read_holder(fd: int) -> str:
-    try:
-        os.lseek(fd, 0, os.SEEK_SET)
-        info = json.loads(os.read(fd, 4096).decode("ascii"))
-        return (f"pid {info['pid']} on {info['host']}, '{info['command']}', "
-                f"since {info['since']}")
-    except (OSError, ValueError, KeyError, TypeError):
-        return "its details are not written yet"

@@ -53,8 +53,7 @@ includes the phase crossover at infinity):
   response).  A band where ``|L|`` stays above 0 dB holds no crossover
   either, but is not gain-stabilized and fails.
 
-TOML needs Python 3.11 (``tomllib``); on 3.10 the ``tomli`` package is used
-when installed, otherwise loading a file is an error that says so.
+TOML is read with the standard library's ``tomllib`` (Python 3.11+).
 """
 
 from __future__ import annotations
