@@ -219,6 +219,15 @@ class System:
                    outputs=pick(outputs, "outputs", ss.output_labels, ss.noutputs),
                    source=source, comments=list(comments))
 
+    def __repr__(self) -> str:
+        """One line: title, sizes and stability (the matrices are in A, B, C, D)."""
+        from .display import system_repr
+        return system_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .display import system_html
+        return system_html(self)
+
     def equals(self, other: "System", rtol: float = 0.0, atol: float = 0.0) -> bool:
         """True when shapes, labels and all four matrices agree within tolerance."""
         return (self.inputs == other.inputs and self.states == other.states
@@ -255,6 +264,14 @@ class Matrix:
     @property
     def shape(self) -> tuple[int, int]:
         return self.values.shape
+
+    def __repr__(self) -> str:
+        from .display import matrix_repr
+        return matrix_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .display import matrix_html
+        return matrix_html(self)
 
 
 def signal_index(labels, item, *, what: str, owner: str, aliases: dict | None = None) -> int:
@@ -476,5 +493,9 @@ class SystemsFile:
         self.matrices[matrix.name] = matrix
 
     def __repr__(self) -> str:
-        return (f"SystemsFile({str(self.path) if self.path else '<memory>'}: "
-                f"{len(self.systems)} systems, {len(self.matrices)} matrices)")
+        from .display import systems_file_repr
+        return systems_file_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .display import systems_file_html
+        return systems_file_html(self)

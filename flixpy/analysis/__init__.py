@@ -24,7 +24,12 @@ sweep                          :func:`slosh_damping_boundary` (smallest slosh
                                damping keeping the closed loop stable:
                                :class:`SweepResult`)
 charts                         :func:`bode_plot`, :func:`nichols_plot`,
-                               :func:`nyquist_plot`, :func:`time_plot`
+                               :func:`nyquist_plot`, :func:`time_plot` (each
+                               draws into ``ax=`` when given)
+tables                         ``to_frame()`` (pandas) of :class:`Margins`,
+                               a :class:`DampTable` and dispersion results;
+                               :func:`margins_summary_frame` (one row per
+                               loop)
 =============================  =============================================
 
 The functions are thin: the work is done in the modules :mod:`.margins`,
@@ -40,23 +45,27 @@ label); Flixan's open-loop systems close with positive feedback
 negative-feedback loop transfer ``L = -closure_sign * G``.
 """
 
-from __future__ import annotations
-
-import numpy as np
+import numpy as _np
 
 from .damp import DampRow, damp
-from .freq import default_grid, system_freq_response
-from .loops import loop_index, loop_transfer
+from .frames import DampTable, margins_summary_frame
+from .freq import default_grid
+from .freq import system_freq_response as _system_freq_response
+from .loops import loop_index as _loop_index
+from .loops import loop_transfer as _loop_transfer
 from .margins import Margins, loop_margins
 from .margins import margins as _siso_margins
 from .plots import bode_plot, nichols_plot, nyquist_plot, time_plot
-from .sim import input_history, simulate, time_grid
+from .sim import input_history as _input_history
+from .sim import simulate
+from .sim import time_grid as _time_grid
 from .stepinfo import StepInfo, step_info
 from .sweep import SweepResult, slosh_damping_boundary
 
 __all__ = ["loop_margins", "all_loop_margins", "stability_margins", "Margins",
            "loop_frequency_response", "frequency_response", "default_grid",
-           "time_response", "simulate", "step_info", "StepInfo", "damp", "DampRow",
+           "time_response", "simulate", "step_info", "StepInfo", "damp", "DampRow", "DampTable",
+           "margins_summary_frame",
            "slosh_damping_boundary", "SweepResult",
            "bode_plot", "nichols_plot", "nyquist_plot", "time_plot"]
 
@@ -122,7 +131,7 @@ def all_loop_margins(open_loop_system, closure_sign: float = +1, omega=None) -> 
         If the system is not square.
     """
     n = open_loop_system.n_inputs
-    loop_index(open_loop_system, 1)               # checks that it is square
+    _loop_index(open_loop_system, 1)               # checks that it is square
     return [loop_margins(open_loop_system, k, closure_sign, omega) for k in range(1, n + 1)]
 
 
@@ -153,13 +162,13 @@ def loop_frequency_response(open_loop_system, loop, omega=None, closure_sign: fl
     """
     from .loops import close_other_loops
 
-    w = default_grid() if omega is None else np.asarray(omega, dtype=float)
+    w = default_grid() if omega is None else _np.asarray(omega, dtype=float)
     L = (close_other_loops(open_loop_system, loop, closure_sign) if raw
-         else loop_transfer(open_loop_system, loop, closure_sign))
-    return w, system_freq_response(L, w)[:, 0, 0]
+         else _loop_transfer(open_loop_system, loop, closure_sign))
+    return w, _system_freq_response(L, w)[:, 0, 0]
 
 
-def frequency_response(system, omega=None) -> np.ndarray:
+def frequency_response(system, omega=None) -> _np.ndarray:
     """``G(jw) = C (jw I - A)^-1 B + D`` of any system, exact and fast.
 
     Parameters
@@ -177,7 +186,7 @@ def frequency_response(system, omega=None) -> np.ndarray:
     flixpy.analysis.freq : the engine (block-diagonal modal evaluation with
         an accuracy check on every call).
     """
-    return system_freq_response(system, omega)
+    return _system_freq_response(system, omega)
 
 
 def time_response(system, t_end: float, dt: float = 0.01, steps=(), pulses=(),
@@ -214,6 +223,6 @@ def time_response(system, t_end: float, dt: float = 0.01, steps=(), pulses=(),
         t, y, u = time_response(cl, 30.0, steps=[("Pitch Attitude Command", np.radians(1), 1.0)])
         info = step_info(t, y[:, 2], step_time=1.0)
     """
-    t = time_grid(t_end, dt)
-    u = input_history(system, t, steps, pulses)
+    t = _time_grid(t_end, dt)
+    u = _input_history(system, t, steps, pulses)
     return t, simulate(system, t, u, method=method), u

@@ -82,9 +82,12 @@ class DampRow:
                 "mode_class": self.mode_class, "radius": self.radius}
 
 
-def damp(system: System) -> list[DampRow]:
+def damp(system: System) -> "DampTable":
     """One :class:`DampRow` per eigenvalue of ``system.A`` (see the module
-    docstring), sorted by natural frequency, complex pairs together."""
+    docstring), sorted by natural frequency, complex pairs together: a list
+    (:class:`~flixpy.analysis.frames.DampTable`) with ``to_frame()``."""
+    from .frames import DampTable
+
     sp = spectrum(system.A, vectors=True)
     lam = sp.eigenvalues
     states = list(system.states) or [f"state {k + 1}" for k in range(lam.size)]
@@ -120,7 +123,7 @@ def damp(system: System) -> list[DampRow]:
             group.sort(key=lambda x: -x.eigenvalue.imag)
         groups.append(group)
     groups.sort(key=lambda g: (g[0].frequency_rad_s, g[0].eigenvalue.real))
-    return [r for g in groups for r in g]
+    return DampTable(r for g in groups for r in g)
 
 
 def _num(v, spec):

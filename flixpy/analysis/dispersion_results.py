@@ -202,6 +202,15 @@ class Results:
         """Column ``name`` of the margins, by row."""
         return self.margins[:, self.margin_names.index(name)]
 
+    def __repr__(self) -> str:
+        return (f"<Results {self.path}: {self.n_cases} cases x {len(self.loops)} loops, "
+                f"{int(np.sum(self.done))} rows written, {len(self.parameters)} parameters>")
+
+    def to_frame(self, nominal: bool = False):
+        """One row per case and loop as a pandas DataFrame (:func:`.frames.results_frame`)."""
+        from .frames import results_frame
+        return results_frame(self, nominal)
+
     def rows(self, loop: int) -> np.ndarray:
         """The rows of loop ``loop`` (0-based) that have been written, in case order."""
         return np.flatnonzero((self.loop == loop) & self.done)

@@ -292,6 +292,19 @@ class Margins:
         del d["transfer"], d["response"]
         return _jsonable(d)
 
+    def __repr__(self) -> str:                      # the summary; .table() has it all
+        from .frames import margins_repr
+        return margins_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .frames import margins_html
+        return margins_html(self)
+
+    def to_frame(self):
+        """Every crossing and peak as a pandas DataFrame (:func:`.frames.margins_frame`)."""
+        from .frames import margins_frame
+        return margins_frame(self)
+
     def band_gains(self, lo: float = 0.0, hi: float = math.inf) -> list[GainMaximum]:
         """The candidates for the largest ``|L|`` over the band ``lo <= w < hi``.
 

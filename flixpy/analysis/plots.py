@@ -234,6 +234,33 @@ def _finish(fig, title, path, **layout):
     return fig
 
 
+def _user_axes(ax, count: int, what: str) -> list:
+    """The axes given as ``ax=``: one Axes, or a sequence of ``count``."""
+    axes = list(np.ravel(np.asarray(ax, dtype=object))) if isinstance(
+        ax, (list, tuple, np.ndarray)) else [ax]
+    if len(axes) != count:
+        raise FlixpyError(f"{what} draws into {count} axes; ax= gave {len(axes)}")
+    if not all(hasattr(a, "plot") and getattr(a, "figure", None) is not None for a in axes):
+        raise FlixpyError(f"{what}: ax= must be matplotlib Axes")
+    return axes
+
+
+def _user_finish(axes, title, path) -> list:
+    """Finish a chart drawn into the caller's axes: the title on the first,
+    legends where they cover least (matplotlib's "best"), the file written
+    when asked; the caller's figure layout is left alone.  Returns the data
+    lines (gid "curve" or "series"), as matplotlib's own plot functions do."""
+    if title:
+        axes[0].set_title(title)
+    for a in axes:
+        leg = a.get_legend()
+        if leg is not None:
+            leg.set_loc("best")
+    if path is not None:
+        save_figure(axes[0].figure, path)
+    return [ln for a in axes for ln in a.get_lines() if ln.get_gid() in ("curve", "series")]
+
+
 def _log_axis(ax, which="x"):
     """A log frequency axis drawn cheaply: labelled ticks at the decades
     (plain numbers: 0.001 ... 1000), minor grid lines at 2..9 x 10^k as one
@@ -422,7 +449,7 @@ def _crossing_lines(ax, m, w, x_of, which, color):
 
 
 def bode_plot(curves, path=None, title: str | None = None, margins=None, hz: bool = False,
-              phase: str = "auto", decimate_lines: bool = True):
+              phase: str = "auto", decimate_lines: bool = True, ax=None):
     """Bode chart (magnitude in dB and phase in degrees against frequency).
 
     Parameters
@@ -446,16 +473,24 @@ def bode_plot(curves, path=None, title: str | None = None, margins=None, hz: boo
     decimate_lines : bool, optional
         Draw each curve through the samples :func:`decimate` keeps (default);
         False draws every sample.
+    ax : (Axes, Axes), optional
+        Draw into these magnitude and phase axes (e.g. of
+        ``plt.subplots(2, 1, sharex=True)``) instead of a new figure.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        ``fig.axes[0]`` magnitude, ``fig.axes[1]`` phase.  The 0 dB line and
+    matplotlib.figure.Figure or list of Line2D
+        A new figure: ``fig.axes[0]`` magnitude, ``fig.axes[1]`` phase.  With
+        ``ax``: the curves' lines (magnitude then phase).  The 0 dB line and
         the -180 deg (mod 360) lines are labelled.
     """
     curves = _check_curves(curves)
-    fig = _figure(8.0, 7.0)
-    axm, axp = fig.subplots(2, 1, sharex=True)
+    if ax is None:
+        fig = _figure(8.0, 7.0)
+        axm, axp = fig.subplots(2, 1, sharex=True)
+    else:
+        axm, axp = _user_axes(ax, 2, "bode_plot")
+        fig = axm.figure
     xlabel = _freq_axis(curves[0][1], hz)[1]
     x_of = (lambda f: f / (2.0 * math.pi)) if hz else (lambda f: f)
     # one branch for every curve of the chart: wrapped if any one needs it
@@ -496,10 +531,12 @@ def bode_plot(curves, path=None, title: str | None = None, margins=None, hz: boo
     axm.set_ylabel("Magnitude (dB)")
     axp.set_ylabel("Phase (deg)" + (", wrapped" if wrapped_any else ""))
     axp.set_xlabel(xlabel)
-    for ax in (axm, axp):
-        ax.grid(True, linewidth=0.3)
-        _log_axis(ax)
+    for a in (axm, axp):
+        a.grid(True, linewidth=0.3)
+        _log_axis(a)
     axm.legend(loc="upper right", fontsize=8)
+    if ax is not None:
+        return _user_finish([axm, axp], title or "Bode diagram", path)
     return _finish(fig, _set_title(axm, title or "Bode diagram"), path, right=0.55, hspace=0.06)
 
 
@@ -594,7 +631,7 @@ def nichols_grid(ax, gains_db=(-20.0, -12.0, -6.0, -3.0, -1.0, 0.0, 0.25, 0.5, 1
 
 def nichols_plot(curves, path=None, title: str | None = None, margins=None, hz: bool = False,
                  freq_marks: bool | None = None, ngrid: bool = False,
-                 decimate_lines: bool = True):
+                 decimate_lines: bool = True, ax=None):
     """Nichols chart: gain (dB) against phase (deg) of loop transfers.
 
     Phases are wrapped into [-360, 0) deg, the window around the critical
@@ -626,16 +663,24 @@ def nichols_plot(curves, path=None, title: str | None = None, margins=None, hz: 
     decimate_lines : bool, optional
         Draw each curve through the samples :func:`decimate` keeps (default);
         False draws every sample.
+    ax : matplotlib Axes, optional
+        Draw into these axes instead of a new figure.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    matplotlib.figure.Figure or list of Line2D
+        A new figure, or with ``ax`` the curves' lines.
     """
     curves = _check_curves(curves)
     if freq_marks is None:
         freq_marks = len(curves) <= 3
-    fig = _figure(8.0, 6.5)
-    ax = fig.subplots()
+    user_ax = ax
+    if ax is None:
+        fig = _figure(8.0, 6.5)
+        ax = fig.subplots()
+    else:
+        (ax,) = _user_axes(ax, 1, "nichols_plot")
+        fig = ax.figure
     ax.set_xlim(-360.0, 0.0)
     # the region that decides stability: +-60 dB around the critical point
     finite = np.concatenate([magnitude_db(h)[np.isfinite(magnitude_db(h))] for _, _, h in curves])
@@ -677,6 +722,8 @@ def nichols_plot(curves, path=None, title: str | None = None, margins=None, hz: 
     ax.set_ylabel("Gain (dB)")
     ax.grid(True, linewidth=0.3)
     ax.legend(loc="upper right", fontsize=8)
+    if user_ax is not None:
+        return _user_finish([ax], title or "Nichols chart", path)
     return _finish(fig, _set_title(ax, title or "Nichols chart"), path, right=0.25)
 
 
@@ -777,7 +824,7 @@ def _compress(z, radius=1.0):
 
 
 def nyquist_plot(curves, path=None, title: str | None = None, margins=None,
-                 compress: bool = True, mirror: bool = True):
+                 compress: bool = True, mirror: bool = True, ax=None):
     """Nyquist diagram of loop transfers ``L(jw)`` (negative-feedback
     convention: the critical point is -1).
 
@@ -799,14 +846,21 @@ def nyquist_plot(curves, path=None, title: str | None = None, margins=None,
         low-frequency gain still shows the unit circle and the critical
         point (default True; the axes labels say so).
     mirror : bool, optional
+    ax : matplotlib Axes, optional
+        Draw into these axes instead of a new figure.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    matplotlib.figure.Figure or list of Line2D
+        A new figure, or with ``ax`` the curves' lines.
     """
     curves = _check_curves(curves)
-    fig = _figure(7.0, 7.0)
-    ax = fig.subplots()
+    user_ax = ax
+    if ax is None:
+        fig = _figure(7.0, 7.0)
+        ax = fig.subplots()
+    else:
+        (ax,) = _user_axes(ax, 1, "nyquist_plot")
     f = _compress if compress else (lambda z: z)
     for label, w, h in curves:
         z = f(h)
@@ -841,6 +895,8 @@ def nyquist_plot(curves, path=None, title: str | None = None, margins=None,
     ax.set_ylabel("Im L(jω)")
     ax.grid(True, linewidth=0.3)
     ax.legend(loc="upper right", fontsize=8)
+    if user_ax is not None:
+        return _user_finish([ax], title or "Nyquist diagram", path)
     return _finish(fig, _set_title(ax, title or "Nyquist diagram"), path, right=0.25)
 
 
@@ -929,7 +985,7 @@ def unit_panels(labels, max_per_panel: int = 6):
 
 def time_plot(t, series, path=None, title: str | None = None, ylabel: str | None = None,
               panels=None, ylabels=None, ncols: int | None = None,
-              decimate_lines: bool = True):
+              decimate_lines: bool = True, ax=None):
     """Time histories of simulation outputs.
 
     Parameters
@@ -957,11 +1013,14 @@ def time_plot(t, series, path=None, title: str | None = None, ylabel: str | None
     decimate_lines : bool, optional
         Draw each series through the samples :func:`decimate` keeps (the
         grid of a panel spans its series; default); False draws every sample.
+    ax : Axes or sequence of Axes, optional
+        Draw into these axes, one per panel, instead of a new figure.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        One axes per panel, in panel order.
+    matplotlib.figure.Figure or list of Line2D
+        A new figure (one axes per panel, in panel order), or with ``ax``
+        the series' lines.
     """
     t = np.asarray(t, dtype=float).ravel()
     items = list(series.items()) if isinstance(series, dict) else list(series)
@@ -987,12 +1046,16 @@ def time_plot(t, series, path=None, title: str | None = None, ylabel: str | None
     n = len(groups)
     cols = ncols or (1 if n <= 4 else 2)
     rows = int(math.ceil(n / cols))
-    fig = _figure(8.0 if cols == 1 else 6.0 * cols, max(3.0, 2.4 * rows + 0.9))
-    grid = fig.subplots(rows, cols, sharex=True, squeeze=False)
-    axes = [grid[i // cols, i % cols] for i in range(n)]
-    for k in range(n, rows * cols):
-        fig.delaxes(grid[k // cols, k % cols])
-    for i, (ax, g) in enumerate(zip(axes, groups)):
+    if ax is None:
+        fig = _figure(8.0 if cols == 1 else 6.0 * cols, max(3.0, 2.4 * rows + 0.9))
+        grid = fig.subplots(rows, cols, sharex=True, squeeze=False)
+        axes = [grid[i // cols, i % cols] for i in range(n)]
+        for k in range(n, rows * cols):
+            fig.delaxes(grid[k // cols, k % cols])
+    else:
+        axes = _user_axes(ax, n, "time_plot")
+        fig = axes[0].figure
+    for i, (pax, g) in enumerate(zip(axes, groups)):
         units = {label_unit(s) for s in g}
         unit = units.pop() if len(units) == 1 else None
         yl = ylabels[i] if ylabels is not None else (ylabel or unit)
@@ -1001,14 +1064,17 @@ def time_plot(t, series, path=None, title: str | None = None, ylabel: str | None
         for s in g:
             shown = _without_unit(s) if (unit and yl == unit) else s
             k = decimate(t, data[s], tr, yr, W, H) if decimate_lines else slice(None)
-            ax.plot(t[k], data[s][k], label=shown, linewidth=1.0, gid="series")
-        ax.grid(True, linewidth=0.3)
-        ax.legend(loc="upper right", fontsize=6 if len(g) > 3 else 7)
+            pax.plot(t[k], data[s][k], label=shown, linewidth=1.0, gid="series")
+        pax.grid(True, linewidth=0.3)
+        pax.legend(loc="upper right", fontsize=6 if len(g) > 3 else 7)
         if yl:
-            ax.set_ylabel(yl)
-    for ax in axes[-cols:]:
-        ax.set_xlabel("Time (s)")
-        ax.xaxis.set_tick_params(labelbottom=True)
+            pax.set_ylabel(yl)
+    if ax is not None:
+        axes[-1].set_xlabel("Time (s)")
+        return _user_finish(axes, title, path)
+    for a in axes[-cols:]:
+        a.set_xlabel("Time (s)")
+        a.xaxis.set_tick_params(labelbottom=True)
     if cols == 1:
         head = _set_title(axes[0], title or "Time response")
     else:
