@@ -35,12 +35,14 @@ def convert(source, dest):
               show_default=True, help="Folder for the Matlab files.")
 @click.option("--mat-format", type=click.Choice(["ascii", "binary"]), default="ascii",
               show_default=True,
-              help="Matrices as the ASCII NAME.mat of 'load NAME -ascii', or as a binary MAT-file for plain 'load NAME'.")
+              help="Matrices as the ASCII NAME.mat of 'load NAME -ascii', or as a binary MAT-file for plain 'load NAME' (systems then also as a MAT-file struct).")
 def export(systems, titles, out_dir, mat_format):
     """Write Matlab files for chosen systems (by title: an m-file named after
-    the title) and matrices (by name or title: NAME.mat, an ASCII file for
+    the title; '[A,B,C,D] = name' gives the matrices, 'sys = name' a named ss
+    object) and matrices (by name or title: NAME.mat, an ASCII file for
     'load NAME -ascii' as the seed's scripts do, or with --mat-format binary
-    a MAT-file that plain 'load NAME' and scipy.io.loadmat read)."""
+    a MAT-file that plain 'load NAME' and scipy.io.loadmat read; systems then
+    also get a MAT-file with one struct of matrices and names)."""
     from . import datasets as ds
     from .programs.export import export_files
     from .systems_file import load

@@ -46,6 +46,8 @@ def parse_mfile(text: str) -> dict[str, np.ndarray]:
                     cur = []
                 i += 1
             out[name] = np.array(rows)
+        elif s.startswith("inputs = "):       # the labels and the ss of 'sys = NAME'
+            break
         else:
             assert s.startswith("%") or s == "end", s
         i += 1

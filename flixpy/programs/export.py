@@ -1,7 +1,8 @@
 """CONVERT TO MATLAB FORMAT: systems as m-functions, matrices as ASCII files.
 
 A *system* becomes an m-file holding a function with no arguments that
-returns the four state-space matrices::
+returns the four state-space matrices, or with one output a state-space
+object carrying the signal names::
 
     function [A,B,C,D] = pitch_rb_t20
     % Pitch Design Model
@@ -12,8 +13,23 @@ returns the four state-space matrices::
       0  1
       -2.5  -0.10000000000000001
     ];
+    ...
+    if nargout <= 1
+      ...
+      A = ss(A, B, C, D, 'StateName', states, 'InputName', inputs, 'OutputName', outputs);
+    end
 
-so that Matlab and Octave scripts call it as ``[Ap,Bp,Cp,Dp] = pitch_rb_t20;``.
+so that Matlab and Octave scripts call it as ``[Ap,Bp,Cp,Dp] = pitch_rb_t20;``
+(the seed's scripts) or ``sys = pitch_rb_t20;`` (Matlab's Control System
+Toolbox; Octave's ``control`` package, which the function loads itself).
+``ss`` needs a continuous-time system, which every flixpy system is (no
+``Ts``).
+
+With ``mat_format="binary"`` a system is also written as a MAT-file
+``<name>.mat`` holding one struct ``<name>`` (:func:`system_to_mat`):
+``A``, ``B``, ``C``, ``D``, ``title``, ``InputName``, ``StateName``,
+``OutputName`` (cell arrays of labels), for ``load`` and
+:func:`scipy.io.loadmat`.
 
 A *matrix* becomes a plain ASCII numeric file ``<NAME>.mat`` (one matrix row
 per line, ``%.16e``, the layout of Matlab's ``save -ascii -double``), which
@@ -29,7 +45,8 @@ exactly ``NAME`` in the same folder would shadow it in Octave.)
 With ``mat_format="binary"`` a matrix becomes a real MAT-file instead
 (level 5, written by :func:`scipy.io.savemat`, one variable ``NAME``), which
 Matlab's and Octave's plain ``load NAME`` and :func:`scipy.io.loadmat` read
-(:func:`matrix_to_mat`).  Systems are m-functions in both formats.
+(:func:`matrix_to_mat`).  Systems are m-functions in both formats, and in
+the binary one MAT-files too.
 
 Numbers are written with 17 significant digits, which read back to the same
 double.
@@ -51,7 +68,8 @@ import numpy as np
 from ..errors import FlixpyError
 from ..model import Matrix, System
 
-__all__ = ["run", "system_to_mfile", "matrix_to_ascii", "matrix_to_mat", "export", "export_files",
+__all__ = ["run", "system_to_mfile", "system_to_mat", "matrix_to_ascii", "matrix_to_mat", "export",
+           "export_files",
            "matrix_filename", "check_matlab_identifier", "MATLAB_KEYWORDS", "MAT_FORMATS"]
 
 #: Formats of an exported matrix: the ASCII file of ``load NAME -ascii`` (the
@@ -136,8 +154,47 @@ def _matlab_matrix(name: str, a: np.ndarray) -> list[str]:
     return lines
 
 
+def _matlab_string(text: str) -> str:
+    """A Matlab single-quoted character vector of ``text`` (one line)."""
+    return "'" + _comment(text).replace("'", "''") + "'"
+
+
+def _matlab_cell(name: str, labels) -> list[str]:
+    if not labels:
+        return [f"{name} = cell(0, 1);"]
+    return [f"{name} = {{"] + [f"  {_matlab_string(x)}" for x in labels] + ["};"]
+
+
+def _ss_lines(fname: str) -> list[str]:
+    """The end of the m-function: ``sys = NAME`` (one output) builds the
+    named state-space object; Octave's control package is loaded if needed."""
+    return [
+        "if nargout <= 1",
+        f"  % sys = {fname}: a state-space object with the signal names",
+        "  if isempty(which('ss')) && exist('OCTAVE_VERSION', 'builtin')",
+        "    try",
+        "      pkg load control",
+        "    catch",
+        "    end",
+        "  end",
+        "  if isempty(which('ss'))",
+        f"    error('flixpy:noss', ['sys = {fname} needs ss (Matlab''s Control System Toolbox, ' ...",
+        "          'or Octave''s control package: pkg install -forge control); ' ...",
+        f"          '[A,B,C,D] = {fname} gives the matrices']);",
+        "  end",
+        "  A = ss(A, B, C, D, 'StateName', states, 'InputName', inputs, 'OutputName', outputs);",
+        "end",
+    ]
+
+
 def system_to_mfile(system: System, filename: str, origin: str | None = None) -> str:
     """The text of an m-file ``function [A,B,C,D] = NAME`` for ``system``.
+
+    ``[A,B,C,D] = NAME`` gives the matrices; ``sys = NAME`` (one output, or
+    none) a state-space object ``ss(A, B, C, D, 'StateName', ...,
+    'InputName', ..., 'OutputName', ...)`` with the system's labels, in
+    Matlab (Control System Toolbox) and Octave (the ``control`` package,
+    loaded by the function).
 
     Parameters
     ----------
@@ -173,10 +230,53 @@ def system_to_mfile(system: System, filename: str, origin: str | None = None) ->
         width = len(str(len(labels)))
         lines += [f"%   {str(i + 1).rjust(width)}  {_comment(x)}"
                   for i, x in enumerate(labels)]
+    lines.append(f"%   [A,B,C,D] = {fname};   the matrices")
+    lines.append(f"%   sys = {fname};         ss object with these labels (Matlab Control System"
+                 " Toolbox; Octave control package)")
     for letter, a in zip("ABCD", (system.A, system.B, system.C, system.D)):
         lines += _matlab_matrix(letter, a)
+    for name, labels in (("inputs", system.inputs), ("states", system.states),
+                         ("outputs", system.outputs)):
+        lines += _matlab_cell(name, labels)
+    lines += _ss_lines(fname)
     lines.append("end")
     return "\n".join(lines) + "\n"
+
+
+def system_to_mat(system: System, name: str) -> bytes:
+    """The bytes of a binary MAT-file holding ``system`` as one struct ``name``.
+
+    Fields ``A``, ``B``, ``C``, ``D`` (real doubles, shapes kept, bit-exact),
+    ``title`` (text) and ``InputName``, ``StateName``, ``OutputName`` (column
+    cell arrays of the labels, the property names of Matlab's ``ss``), so
+    ``load NAME; sys = ss(NAME.A, NAME.B, NAME.C, NAME.D, 'InputName',
+    NAME.InputName, ...)`` rebuilds it.  Level 5, uncompressed, fixed header
+    text (the same system gives the same bytes); read by Matlab, Octave and
+    :func:`scipy.io.loadmat`.
+
+    Raises
+    ------
+    FlixpyError
+        If ``name`` is not a valid Matlab identifier.
+    """
+    import scipy.io
+
+    name = check_matlab_identifier(name, "MAT-file variable name")
+
+    def cell(labels):
+        c = np.empty((len(labels), 1), dtype=object)
+        for i, x in enumerate(labels):
+            c[i, 0] = _comment(x)
+        return c
+
+    struct = {"A": system.A, "B": system.B, "C": system.C, "D": system.D,
+              "title": _comment(system.title), "InputName": cell(system.inputs),
+              "StateName": cell(system.states), "OutputName": cell(system.outputs)}
+    buf = io.BytesIO()
+    scipy.io.savemat(buf, {name: struct}, format="5", do_compression=False, oned_as="column")
+    data = bytearray(buf.getvalue())
+    data[:116] = MAT_HEADER_TEXT.ljust(116, b" ")
+    return bytes(data)
 
 
 def matrix_to_ascii(matrix: Matrix) -> str:
@@ -266,7 +366,9 @@ def export_files(ds, sf, out_dir, mat_format: str = "ascii") -> list[tuple[Path,
         How a matrix is written: the ASCII ``NAME.mat`` of ``load NAME
         -ascii`` (default, the seed's scripts) or a binary MAT-file
         ``NAME.mat`` for plain ``load NAME`` (:func:`matrix_to_mat`).
-        Systems are m-functions either way.
+        Systems are m-functions either way; with ``"binary"`` also a
+        MAT-file ``<m-file name>.mat`` holding a struct
+        (:func:`system_to_mat`).
 
     Returns
     -------
@@ -294,6 +396,10 @@ def export_files(ds, sf, out_dir, mat_format: str = "ascii") -> list[tuple[Path,
             if rel.suffix != ".m":
                 rel = rel.with_name(rel.name + ".m")
             target = out_dir / rel
+            if mat_format == "binary":
+                system = sf.system(ds.title)
+                return [(target, data), (target.with_suffix(".mat"),
+                                         system_to_mat(system, _function_name(ds.filename)))]
         elif what == "matrix":
             if not ds.matrix_name:
                 raise FlixpyError("no matrix name: expected 'Matrix NAME'")
