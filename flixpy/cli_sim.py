@@ -139,7 +139,10 @@ def sim(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, method,
     goes to stdout.  With --out a summary is printed per output: peak, its
     time and the final value, and with --step MATLAB stepinfo figures
     measured from the first step (rise time 10-90 %, settling time into a
-    band of --settling-band of the step, overshoot %).  --json prints that
+    band of --settling-band of the step, overshoot %) for the outputs the
+    steps command: a step on "Pitch Attitude Command" commands "Pitch
+    Attitude ..." (the others get their peak only); steps on inputs that are
+    not commands give every output the figures.  --json prints that
     summary as JSON instead (and no CSV on stdout).  --plot draws the
     outputs in panels grouped by unit, the unit on each y axis.
     """
@@ -211,7 +214,8 @@ def sim(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, method,
         if not as_json:
             click.echo(f"{out}: {t.size} times x {len(idx)} outputs")
     if out is not None or as_json:
-        rows = _sim_summary(t, y, labels, [s0 for _, _, s0 in st], settling_band)
+        rows = _sim_summary(t, y, labels, [s0 for _, _, s0 in st], settling_band,
+                            _step_targets(sys_, idx, [j - 1 for j, _, _ in st]))
         if as_json:
             doc = {"system": sys_.title, "method": method, "dt": dt, "t_end": float(t[-1]),
                    "steps": [{"input": j, "label": sys_.inputs[j - 1], "amplitude": a,
@@ -232,22 +236,43 @@ def sim(systems, title, steps, pulses, t_end, dt, outputs, deg, deg_out, method,
         click.echo(f"{plot}: time histories")
 
 
-def _sim_summary(t, y, labels, step_starts, settling_band):
+def _step_targets(system, idx, stepped) -> list:
+    """Per kept output (``idx``): the 1-based input whose step commands it,
+    0 when the steps are not commands (every output gets step metrics, as
+    for a plain system), None when they are commands but not of this output."""
+    from .analysis.sim import commanded_outputs, is_command_label
+
+    if not any(is_command_label(system.inputs[j]) for j in stepped):
+        return [0] * len(idx)
+    cmd = commanded_outputs(system, stepped)
+    return [cmd[i] + 1 if i in cmd else None for i in idx]
+
+
+def _sim_summary(t, y, labels, step_starts, settling_band, targets=None):
     """Per output: label, peak (value at max |y|), its time, final value, and
-    the stepinfo figures from the first step (None without a step)."""
+    the stepinfo figures from the first step (None without a step).  The step
+    metrics (rise, settling, overshoot) only for the outputs the steps
+    command (``targets``, see :func:`_step_targets`); the others keep the
+    peak only (a pitch command moves roll only by coupling: its "overshoot"
+    relative to a tiny final value means nothing)."""
     from .analysis.stepinfo import step_info
 
     t0 = min(step_starts) if step_starts else None
+    targets = targets if targets is not None else [0] * len(labels)
     rows = []
     for c, lab in enumerate(labels):
         v = y[:, c]
         fin = np.isfinite(v)
         k = int(np.argmax(np.where(fin, np.abs(v), -1.0))) if fin.any() else 0
         row = {"label": lab, "peak": float(v[k]) if fin[k] else None, "peak_time": float(t[k]),
-               "final": float(v[-1]) if fin[-1] else None, "stepinfo": None}
+               "final": float(v[-1]) if fin[-1] else None, "stepinfo": None,
+               "commanded_by": targets[c] or None}
         if t0 is not None and t0 < t[-1]:
-            row["stepinfo"] = step_info(t, v, step_time=t0,
-                                        settling_threshold=settling_band).to_dict()
+            si = step_info(t, v, step_time=t0, settling_threshold=settling_band).to_dict()
+            if targets[c] is None:          # not commanded: the peak only
+                si = {key: (val if key in ("peak", "peak_time", "step_time") else
+                            False if key == "settled" else None) for key, val in si.items()}
+            row["stepinfo"] = si
         rows.append(row)
     return rows
 
@@ -274,7 +299,8 @@ def _sim_table(labels, rows, with_steps):
         out.append(line)
     if with_steps:
         out.append("(stepinfo after the first step, relative to the final value: rise 10-90 %, "
-                   "settling into the band; '-': the output ends where it started; "
+                   "settling into the band, for the outputs the command steps command; "
+                   "'-': not commanded (peak only), or the output ends where it started; "
                    "'unsettled': still outside the band in the last 10 % of the run, "
                    "simulate longer with --t-end)")
     return "\n".join(out)

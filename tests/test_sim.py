@@ -192,3 +192,47 @@ def test_modes_and_stability_ignore_origin():
     A[3, 3] = 0.2
     st = stability(System("u", A, np.zeros((4, 1)), np.zeros((1, 4)), np.zeros((1, 1))))
     assert not st.stable and st.unstable == 1
+
+
+def test_step_metrics_belong_to_the_commanded_outputs(capsys):
+    """A pitch-attitude step moves roll only by coupling: roll gets its peak,
+    not an "overshoot" of a near-zero final value (issue 21: 'roll overshoot
+    1610 %'); pitch attitude gets the stepinfo figures, checked against
+    python-control's step_info on the same samples."""
+    import json
+
+    import control
+    from cli_helper import run_cli
+    from flixpy.analysis.sim import commanded_outputs, is_command_label
+    from flixpy.model import System
+    from flixpy.systems_file import SystemsFile, save
+
+    # roll and pitch attitude loops, lightly coupled: roll ends near zero
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [-4.0, -2.0, 0.05, 0.0],
+                  [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -9.0, -3.0]])
+    B = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 0.0], [0.0, 9.0]])
+    C = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0]])
+    s = System("CL", A, B, C, np.zeros((3, 2)),
+               inputs=["Roll Attitude Command (rad)", "Pitch Attitude Command (rad)"],
+               outputs=["Roll Attitude (phi) (radians)", "Roll Rate (p-body) (rad/sec)",
+                        "Pitch Attitude (thet) (radians)"])
+    assert is_command_label(s.inputs[1]) and not is_command_label("Wind-Gust Velocity")
+    assert commanded_outputs(s, [1]) == {2: 1}
+    assert commanded_outputs(s, [0, 1]) == {0: 0, 2: 1}
+    import tempfile
+    from pathlib import Path
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "cl.h5"
+        save(SystemsFile([s]), path)
+        code, so, err = run_cli(capsys, "sim", path, "CL", "--step", "2=0.01", "--t-end", 10,
+                                "--json")
+    assert code == 0, err
+    roll, rate, pitch = json.loads(so)["outputs"]
+    assert roll["commanded_by"] is None and pitch["commanded_by"] == 2
+    assert roll["stepinfo"]["overshoot"] is None and roll["stepinfo"]["rise_time"] is None
+    assert roll["stepinfo"]["peak"] == pytest.approx(roll["peak"])
+    t = np.arange(1001) * 0.01
+    y = control.forced_response(control.ss(A, B, C, 0), t, np.vstack(
+        [np.zeros_like(t), 0.01 * np.ones_like(t)])).outputs[2]
+    ref = control.step_info(y, t)
+    assert pitch["stepinfo"]["overshoot"] == pytest.approx(ref["Overshoot"], rel=1e-6)

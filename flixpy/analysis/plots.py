@@ -427,10 +427,24 @@ def _margin_points(m, w, ph_curve):
     return pts
 
 
-def _crossing_lines(ax, m, w, x_of, which, color):
+#: Two crossing labels closer than this fraction of the frequency axis's
+#: width (in log frequency) are set side by side, not on top of each other.
+LABEL_SPACING = 0.018
+
+
+def _crossing_lines(ax, m, w, x_of, which, color, taken=None, span=None):
     """Dotted vertical lines at the crossings of a Margins object; the ones
     of the summary margins are labelled (PM at the gain crossover, GM at the
-    phase crossovers), the others only drawn."""
+    phase crossovers), the others only drawn.
+
+    ``taken`` (a list shared by the curves of one axes) holds the log10
+    positions of the labels already placed and ``span`` the log10 width of
+    the frequency axis: a label within :data:`LABEL_SPACING` of the axis
+    width of another is moved right by one label height per neighbour (two
+    loops with a gain margin "at 0" are both drawn at the left edge)."""
+    from matplotlib.transforms import offset_copy
+
+    taken = [] if taken is None else taken
     items = getattr(m, "gain_crossovers" if which == "gain" else "phase_crossovers", []) or []
     keys = ({getattr(m, "pm_frequency", None)} if which == "gain" else
             {getattr(m, "gm_high_frequency", None), getattr(m, "gm_low_frequency", None)})
@@ -444,7 +458,12 @@ def _crossing_lines(ax, m, w, x_of, which, color):
         if c.frequency in keys:
             text = (f"PM {c.phase_margin_deg:.1f}°" if which == "gain"
                     else f"GM {c.gain_margin_db:+.1f} dB") + (" (at 0)" if at_zero else "")
-            ax.text(x, 0.97, " " + text, transform=ax.get_xaxis_transform(), rotation=90,
+            lx = math.log10(x) if x > 0 else 0.0
+            near = sum(1 for t in taken if span and abs(t - lx) < LABEL_SPACING * span)
+            taken.append(lx)
+            tr = offset_copy(ax.get_xaxis_transform(), fig=ax.figure, x=9.0 * near,
+                             units="points")
+            ax.text(x, 0.97, " " + text, transform=tr, rotation=90,
                     va="top", ha="right", fontsize=7, color=color, gid="margin label")
 
 
@@ -502,15 +521,16 @@ def bode_plot(curves, path=None, title: str | None = None, margins=None, hz: boo
         x = x_of(w)
         ph, wrapped = bode_phase(h, phase)
         wrapped_any |= wrapped
-        xp, php = x, ph
-        if wrapped:
-            php, xp = _break_wraps(ph, x)
+        # broken at the wraps and where the grid does not resolve the phase
+        # (a lightly damped mode flips it by up to 180 deg between two samples)
+        php, xp = _break_wraps(ph, x, BODE_PHASE_STEP_MAX)
         drawn.append((label, w, x, magnitude_db(h), xp, php))
     # one grid of cells for the chart: the ranges of all its curves
     W, H = _fig_px(fig)
     xr = _finite_range(*[d[2] for d in drawn])
     mr = _finite_range(*[d[3] for d in drawn])
     pr = (-360.0, 0.0) if wrapped_any else _finite_range(*[d[5] for d in drawn])
+    taken_m, taken_p = [], []
     for label, w, x, db, xp, php in drawn:
         k = decimate(x, db, xr, mr, W, H, xlog=True) if decimate_lines else slice(None)
         (ln,) = axm.semilogx(x[k], db[k], label=label, linewidth=1.0, gid="curve")
@@ -519,8 +539,9 @@ def bode_plot(curves, path=None, title: str | None = None, margins=None, hz: boo
                      gid="curve")
         m = (margins or {}).get(label)
         if m is not None:
-            _crossing_lines(axm, m, w, x_of, "gain", ln.get_color())
-            _crossing_lines(axp, m, w, x_of, "phase", ln.get_color())
+            span = math.log10(xr[1] / xr[0]) if xr[0] > 0 and xr[1] > xr[0] else None
+            _crossing_lines(axm, m, w, x_of, "gain", ln.get_color(), taken_m, span)
+            _crossing_lines(axp, m, w, x_of, "phase", ln.get_color(), taken_p, span)
     axm.axhline(0.0, color="k", linewidth=0.6, gid="reference")
     axm.text(1.0, 0.0, " 0 dB", transform=axm.get_yaxis_transform(), va="center", ha="left",
              fontsize=7, gid="reference label")
@@ -534,7 +555,11 @@ def bode_plot(curves, path=None, title: str | None = None, margins=None, hz: boo
     for a in (axm, axp):
         a.grid(True, linewidth=0.3)
         _log_axis(a)
-    axm.legend(loc="upper right", fontsize=8)
+    handles = axm.get_legend_handles_labels()[0]
+    if margins:
+        handles += _crossing_keys(("gain crossover (PM)", ":", None),
+                                  ("phase crossover (GM)", ":", None))
+    axm.legend(handles=handles, loc="upper right", fontsize=8)
     if ax is not None:
         return _user_finish([axm, axp], title or "Bode diagram", path)
     return _finish(fig, _set_title(axm, title or "Bode diagram"), path, right=0.55, hspace=0.06)
@@ -557,10 +582,26 @@ def wrap_phase(deg, low: float = -360.0):
     return (np.asarray(deg, dtype=float) - low) % 360.0 + low
 
 
-def _break_wraps(ph, other):
-    """Insert NaN where the wrapped phase jumps, so a line is not drawn across
-    (``other``: the matching gains or frequencies, NaN inserted alike)."""
-    jump = np.flatnonzero(np.abs(np.diff(ph)) > 180.0)
+#: A Bode phase line is broken where two samples differ by more than this
+#: (deg): a wrap (about 360) or a phase flip the grid does not resolve.
+BODE_PHASE_STEP_MAX = 90.0
+
+
+def _crossing_keys(*items):
+    """Legend entries (proxy lines) for the crossing marks: (label,
+    linestyle, marker) each, in grey (each curve draws them in its colour)."""
+    from matplotlib.lines import Line2D
+
+    return [Line2D([], [], color="0.35", linestyle=ls or "none", linewidth=0.8, marker=mk,
+                   markerfacecolor="0.35" if filled else "none", markersize=4 if filled else 5,
+                   label=lab) for lab, ls, mk, *filled in items]
+
+
+def _break_wraps(ph, other, max_step: float = 180.0):
+    """Insert NaN where the wrapped phase jumps by more than ``max_step``
+    degrees, so a line is not drawn across (``other``: the matching gains or
+    frequencies, NaN inserted alike)."""
+    jump = np.flatnonzero(np.abs(np.diff(ph)) > max_step)
     if jump.size == 0:
         return ph, other
     return np.insert(ph, jump + 1, np.nan), np.insert(np.asarray(other, dtype=float), jump + 1,
@@ -706,11 +747,14 @@ def nichols_plot(curves, path=None, title: str | None = None, margins=None, hz: 
                 y = float(np.interp(math.log(wk), logw, db))
                 if not (lo <= y <= hi and -360.0 <= x < 0.0):
                     continue
-                ax.plot([x], [y], marker=".", markersize=6, color=ln.get_color(),
-                        linestyle="none", gid="freqmark")
-                ax.annotate(_decade_label(wk, hz), (x, y), xytext=(3, 3),
-                            textcoords="offset points", fontsize=6, color=ln.get_color(),
-                            gid="freqmark label")
+                ax.plot([x], [y], marker="o", markersize=4, color=ln.get_color(),
+                        linestyle="none", gid="freqmark", zorder=4)
+                # over the ngrid's contour labels: on a white ground, in front
+                ax.annotate(_decade_label(wk, hz), (x, y), xytext=(4, 4),
+                            textcoords="offset points", fontsize=8, color=ln.get_color(),
+                            gid="freqmark label", zorder=5,
+                            bbox=dict(boxstyle="round,pad=0.15", facecolor="white",
+                                      edgecolor="none", alpha=0.85))
     ax.plot([-180.0], [0.0], linestyle="none", marker="+", markersize=14,
             markeredgewidth=2, color="r", gid="critical", label="critical point (-180°, 0 dB)")
     ax.axhline(0.0, color="k", linewidth=0.5, gid="reference")
@@ -721,7 +765,13 @@ def nichols_plot(curves, path=None, title: str | None = None, margins=None, hz: 
     ax.set_xlabel("Phase (deg)")
     ax.set_ylabel("Gain (dB)")
     ax.grid(True, linewidth=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    keys = []
+    if margins:
+        keys += [("gain crossover (PM)", None, "o"), ("phase crossover (GM)", None, "s")]
+    if freq_marks:
+        keys.append(("decade of frequency (labelled)", None, "o", True))
+    ax.legend(handles=ax.get_legend_handles_labels()[0] + _crossing_keys(*keys),
+              loc="upper right", fontsize=8)
     if user_ax is not None:
         return _user_finish([ax], title or "Nichols chart", path)
     return _finish(fig, _set_title(ax, title or "Nichols chart"), path, right=0.25)
@@ -765,6 +815,7 @@ def nichols_small_multiples(curves, path=None, title: str | None = None, margins
     fig = _figure(3.0 * cols + 0.6, 2.7 * rows + 0.9)
     grid = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
     axes = [grid[i // cols, i % cols] for i in range(n)]
+    empty = grid[n // cols, n % cols].get_subplotspec() if n < rows * cols else None
     for k in range(n, rows * cols):
         fig.delaxes(grid[k // cols, k % cols])
     dbs = [magnitude_db(h) for _, _, h in curves]
@@ -801,7 +852,10 @@ def nichols_small_multiples(curves, path=None, title: str | None = None, margins
         ax.grid(True, linewidth=0.3)
     axes[0].set_xlim(-360.0, 0.0)
     axes[0].set_ylim(lo, hi)
-    axes[0].set_xticks(np.arange(-360.0, 1.0, 90.0))
+    # labelled ticks inside the panels only: "0" of one panel and "-360" of
+    # the next would run together at the join ("0-360")
+    axes[0].set_xticks([-270.0, -180.0, -90.0])
+    axes[0].set_xticks(np.arange(-360.0, 1.0, 45.0), minor=True)
     for i, ax in enumerate(axes):
         ax.tick_params(labelsize=7)
         if i % cols == 0:
@@ -809,9 +863,24 @@ def nichols_small_multiples(curves, path=None, title: str | None = None, margins
         if i >= n - cols:
             ax.set_xlabel("Phase (deg)", fontsize=8)
             ax.xaxis.set_tick_params(labelbottom=True)
+    keys = _crossing_keys(("critical point (-180°, 0 dB)", None, "+"))
+    if margins:
+        keys += _crossing_keys(("gain crossover (PM)", None, "o"),
+                               ("phase crossover (GM)", None, "s"))
+    keys[0].set_color("r")
+    keys[0].set_markersize(8)
     head = _fit_width(fig.suptitle(title or "Nichols charts"))
-    return _finish(fig, head, path, left=0.6, right=0.15, bottom=0.5, hspace=0.35, wspace=0.08,
-                   top_extra=0.25)
+    fig = _finish(fig, head, path=None, left=0.6, right=0.15, bottom=0.5, hspace=0.35,
+                  wspace=0.08, top_extra=0.25)
+    if empty is not None:            # the key in the first empty cell of the grid
+        x0, y0, x1, y1 = empty.get_position(fig).extents
+        fig.legend(handles=keys, loc="center", bbox_to_anchor=((x0 + x1) / 2, (y0 + y1) / 2),
+                   fontsize=8, frameon=False)
+    else:
+        fig.legend(handles=keys, loc="upper right", ncol=len(keys), fontsize=7, frameon=False)
+    if path is not None:
+        save_figure(fig, path)
+    return fig
 
 
 def _compress(z, radius=1.0):

@@ -346,11 +346,16 @@ def analyze_closed_loop(cond: Condition, opt: ReportOptions,
     if cmd:
         series, panels = _series(cl, ys["step"], groups)
         tt, ss, cut = _cut_divergent(t, series)
+        tracking = tracking_errors(cl, cmd, groups[0], ss, opt) if cut is None else []
+        shown = transient_window(tt, [ss[r["series"]] for r in tracking], opt)
         res.step = {"inputs": [cl.inputs[j] for j in cmd], "diverges_at": cut,
-                    "summary": _summ(tt, ss, opt.command_start, opt.settling_band)}
-        res.images["step"] = _image(plots.time_plot(
+                    "summary": _summ(tt, ss, opt.command_start, opt.settling_band),
+                    "tracking": tracking, "shown_to": shown}
+        fig = plots.time_plot(
             tt, ss, title=f"{opt.command_deg:g} deg attitude commands at "
-            f"t={opt.command_start:g} s, {cond.name}", panels=panels))
+            f"t={opt.command_start:g} s, {cond.name}", panels=panels)
+        _mark_steady_state(fig, tracking, shown, float(tt[-1]), opt)
+        res.images["step"] = _image(fig)
     if gust:
         series, panels = _series(cl, ys["gust"], groups)
         tt, ss, cut = _cut_divergent(t, series)
@@ -360,6 +365,86 @@ def analyze_closed_loop(cond: Condition, opt: ReportOptions,
             f"{opt.gust_duration:g} s at t={opt.gust_start:g} s, {cond.name}",
             panels=panels))
     return res
+
+
+def tracking_errors(cl: System, cmd, attitudes, series, opt: ReportOptions) -> list[dict]:
+    """The steady state of each commanded attitude against its command.
+
+    ``cmd``: the stepped command inputs, ``attitudes``: the output indices of
+    the first chart panel, ``series``: the plotted series (degrees) by name.
+    One dict per attitude output a command commands
+    (:func:`flixpy.analysis.sim.commanded_outputs`): ``series`` (its name),
+    ``command`` and ``final`` (deg, the last sample of a simulation run until
+    the attitudes settle), ``error`` (final - command) and ``flag``: True
+    when ``|error|`` exceeds the settling band of the command (a tracking
+    error: the loop does not hold the commanded attitude)."""
+    from .sim import commanded_outputs
+
+    which = commanded_outputs(cl, cmd)
+    out = []
+    for i in attitudes:
+        if i not in which:
+            continue
+        name = next((k for k in series if k.startswith(f"{i + 1}: ")), None)
+        if name is None:
+            continue
+        final = float(series[name][-1])
+        err = final - opt.command_deg
+        out.append({"series": name, "input": cl.inputs[which[i]], "command": opt.command_deg,
+                    "final": final, "error": err,
+                    "flag": bool(abs(err) > opt.settling_band * abs(opt.command_deg))})
+    return out
+
+
+def transient_window(t, attitudes, opt: ReportOptions) -> float:
+    """The end of the time axis of the step chart: the transient, not the
+    slow approach to the steady state.  Four times the longest time, after the
+    command, that a commanded attitude takes to reach half the command (or,
+    one that never does, its largest value), at least 20 s, at most the
+    simulation."""
+    t = np.asarray(t, dtype=float)
+    after = t >= opt.command_start
+    need = 0.0
+    for v in attitudes:
+        v = np.asarray(v, dtype=float)
+        reach = np.flatnonzero(after & (np.abs(v) >= 0.5 * abs(opt.command_deg)))
+        k = int(reach[0]) if reach.size else int(np.argmax(np.where(after, np.abs(v), -1.0)))
+        need = max(need, float(t[k]) - opt.command_start)
+    if not attitudes:
+        return float(t[-1])
+    return float(min(t[-1], max(20.0, opt.command_start + 4.0 * need)))
+
+
+def _mark_steady_state(fig, tracking, shown, t_end, opt: ReportOptions) -> None:
+    """On the attitude panel: the command (dashed black), each commanded
+    attitude's final value (dotted, its colour) with a label at the right
+    edge, a TRACKING ERROR note when one is flagged; the time axis cut to
+    the transient (``shown`` s; the steady state is that of ``t_end``)."""
+    ax = fig.axes[0]
+    colors = {ln.get_label(): ln.get_color() for ln in ax.get_lines()}
+    for a in fig.axes:
+        a.set_xlim(0.0, shown)
+    if not tracking:
+        return
+    ax.axhline(opt.command_deg, color="k", linestyle="--", linewidth=0.8, gid="reference",
+               label=f"command {opt.command_deg:g}°")
+    for r in tracking:
+        color = next((c for lab, c in colors.items() if r["series"].endswith(lab)
+                      or lab.startswith(r["series"].split(" (")[0])), "0.3")
+        ax.axhline(r["final"], color=color, linestyle=":", linewidth=0.9, gid="reference")
+        ax.text(0.995, r["final"], f"{r['final']:.2f}° at {t_end:.0f} s",
+                transform=ax.get_yaxis_transform(), ha="right", va="bottom", fontsize=7,
+                color=color, gid="reference label")
+    bad = [r for r in tracking if r["flag"]]
+    if bad:
+        ax.text(0.01, 0.97, "TRACKING ERROR: " + ", ".join(
+                f"{r['series'].split(': ', 1)[-1].split(' (')[0]} {r['final']:.2f}°"
+                for r in bad) + f" for {opt.command_deg:g}° commands",
+                transform=ax.transAxes, ha="left", va="top", fontsize=7, color="r",
+                gid="tracking error", bbox=dict(facecolor="white", edgecolor="r",
+                                                 boxstyle="round,pad=0.2"))
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles, loc="lower right", fontsize=7)
 
 
 def _merge(a: ConditionResult, b: ConditionResult) -> ConditionResult:
@@ -660,6 +745,23 @@ def _response_table(summary, band=None) -> str:
     return "\n".join(rows)
 
 
+def _tracking_html(tracking, opt: ReportOptions) -> str:
+    rows = ["<table><tr><th class='l'>commanded attitude</th><th>command (deg)</th>"
+            "<th>steady state (deg)</th><th>error (deg)</th><th>error (%)</th></tr>"]
+    for r in tracking:
+        cls = " class='bad'" if r["flag"] else ""
+        pct = 100.0 * r["error"] / r["command"] if r["command"] else math.nan
+        rows.append(f"<tr{cls}><td class='l'>{_e(r['series'])}</td><td>{r['command']:g}</td>"
+                    f"<td>{r['final']:.4g}</td><td>{r['error']:+.4g}</td><td>{pct:+.1f}"
+                    + (" TRACKING ERROR" if r["flag"] else "") + "</td></tr>")
+    rows.append("</table>")
+    bad = [r for r in tracking if r["flag"]]
+    note = (f"<p class='bad'>Tracking error: {len(bad)} of {len(tracking)} commanded attitudes "
+            f"settle more than {100 * opt.settling_band:g} % away from the command.</p>"
+            if bad else "")
+    return note + "\n".join(rows)
+
+
 def _anchor(name):
     return "c-" + re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-")
 
@@ -709,7 +811,13 @@ def _condition_html(res: ConditionResult, opt: ReportOptions) -> str:
             out.append(f"<p class='bad'>the response diverges (shown up to "
                        f"t = {r['diverges_at']:.3g} s)</p>")
         out.append(_img(res.images[key], html.unescape(what)))     # alt is text, escaped once
+        if key == "step" and r.get("shown_to") is not None and res.t_end is not None \
+                and r["shown_to"] < res.t_end:
+            out.append(f"<p>The chart shows the transient, 0&ndash;{r['shown_to']:g} s; the "
+                       f"final values marked are those at {res.t_end:g} s.</p>")
         out.append(_response_table(r["summary"], opt.settling_band if key == "step" else None))
+        if key == "step" and r.get("tracking"):
+            out.append(_tracking_html(r["tracking"], opt))
     return "\n".join(out)
 
 

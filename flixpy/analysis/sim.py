@@ -42,7 +42,7 @@ from ..spectrum import spectrum
 
 __all__ = ["simulate", "discretize", "step", "pulse", "select", "input_history",
            "is_angle_label", "modes", "Mode", "stability", "Stability", "time_grid",
-           "settling_bound", "simulate_many"]
+           "settling_bound", "simulate_many", "is_command_label", "commanded_outputs"]
 
 
 # ---------------------------------------------------------------------------
@@ -320,6 +320,44 @@ _ANGLE_UNIT = re.compile(r"\brad(ians?)?\b", re.IGNORECASE)
 def is_angle_label(label: str) -> bool:
     """True when a signal label states radians (``rad``, ``radians``, ``rad/sec``)."""
     return bool(_ANGLE_UNIT.search(label))
+
+
+_COMMAND = re.compile(r"^(?P<what>.*?)\b(command|cmd)\b", re.IGNORECASE)
+_PARENS = re.compile(r"\([^()]*\)")
+
+
+def _words(text: str) -> list[str]:
+    return re.findall(r"[a-z0-9]+", _PARENS.sub(" ", text).lower())
+
+
+def is_command_label(label: str) -> bool:
+    """True when an input label names a command (``Pitch Attitude Command
+    (rad)``): the word ``command`` or ``cmd`` after what it commands."""
+    m = _COMMAND.match(label)
+    return bool(m and _words(m.group("what")))
+
+
+def commanded_outputs(system: System, inputs) -> dict:
+    """The outputs that command inputs command: ``{output index: input
+    index}`` (0-based).
+
+    An input labelled ``<quantity> Command ...`` commands the outputs whose
+    label, without its parenthesized parts, begins with ``<quantity>``:
+    ``Pitch Attitude Command (rad)`` commands ``Pitch Attitude (thet)
+    (radians)``, not ``Pitch Rate (q-body)`` nor ``Roll Attitude (phi)``.
+    Step metrics (rise, settling, overshoot) belong to these outputs; the
+    others respond to the command only through coupling.
+    """
+    out = {}
+    for j in inputs:
+        m = _COMMAND.match(system.inputs[j])
+        what = _words(m.group("what")) if m else []
+        if not what:
+            continue
+        for i, lab in enumerate(system.outputs):
+            if _words(lab)[:len(what)] == what:
+                out.setdefault(i, j)
+    return out
 
 
 def label_in_degrees(label: str) -> str:
