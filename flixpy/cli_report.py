@@ -21,8 +21,8 @@ NO_MODELS_HINT = " (run the input files first: flixpy run FOLDER)"
 
 @click.command()
 @click.argument("folder", type=click.Path(exists=True, file_okay=False, path_type=Path))
-@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path),
-              default=Path("report.html"), show_default=True, help="HTML file to write.")
+@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="HTML file to write  [default: FOLDER/report.html, beside the inputs]")
 @frequency_grid
 @click.option("--t-end", type=Positive(), default=None,
               help="Simulation length (s); default: per condition, until the attitude "
@@ -41,7 +41,7 @@ def report(folder, out, n_grid, wmin, wmax, closure, t_end, dt, jobs, require):
     to 1 deg attitude commands and to a 30 ft/s, 5 s wind-gust pulse; then a
     table across the trajectory and, per loop, small Nichols charts of every
     condition.  Images are embedded (base64 SVG), so the page needs no
-    network.  Prints the path written.
+    network.  Writes FOLDER/report.html (or --out FILE) and prints the path.
 
     Each condition is simulated until its attitude responses to the command
     steps settle within 2 % of their final values (a bound from the
@@ -60,6 +60,8 @@ def report(folder, out, n_grid, wmin, wmax, closure, t_end, dt, jobs, require):
 
     from .transaction import check_folder
 
+    if out is None:
+        out = folder / "report.html"
     omega = grid(n_grid, wmin, wmax)
     if out.parent.is_dir():
         check_folder(out.parent, REPORT_HINT)          # say it before the work

@@ -39,8 +39,13 @@ def test_python_api_page_runs(tmp_path, monkeypatch, capsys):
             pytest.fail(f"{DOC.name}, code block {k} failed: {type(exc).__name__}: {exc}\n{block}")
     out = capsys.readouterr().out
     assert "Open-Loop System at T=82 sec" in out and "Stability margins:" in out
+    figures = tmp_path / "examples" / "Space_Plane" / "Analysis_Models" / "T82"
     for png in ("pitch82_bode.png", "pitch82_nichols.png", "pitch82_nyquist.png", "gust82.png"):
-        assert (tmp_path / png).read_bytes()[:4] == b"\x89PNG", png
+        assert (figures / png).read_bytes()[:4] == b"\x89PNG", png
+    assert not list(tmp_path.glob("*.png"))           # nothing in the folder it runs from
+    # the gust chart is in degrees: no legend entry says radians
+    legend = [t.get_text() for ax in namespace["fig_gust"].axes for t in ax.get_legend().get_texts()]
+    assert legend and not any("radian" in x for x in legend), legend
     # what the page computes agrees with the analysis commands' engine
     from flixpy.analysis.margins import loop_margins
     pitch = loop_margins(namespace["ol"], 2)

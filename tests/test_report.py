@@ -146,3 +146,18 @@ def test_report_of_empty_folder_is_an_error(tmp_path):
 
     with pytest.raises(FlixpyError, match="no systems titled"):
         write_report(tmp_path, tmp_path / "r.html", FAST)
+
+
+def test_the_page_is_written_beside_the_inputs_not_into_the_current_folder(tmp_path,
+                                                                            monkeypatch, capsys):
+    """'flixpy report FOLDER' wrote report.html into the current folder."""
+    from cli_helper import run_cli
+    folder = tmp_path / "models"
+    write_models(folder / "T20.h5")
+    here = tmp_path / "elsewhere"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    code, so, err = run_cli(capsys, "report", folder, "--grid", 300, "--t-end", 3)
+    assert code == 0, err
+    assert (folder / "report.html").is_file() and list(here.iterdir()) == []
+    assert so.strip().endswith("report.html")

@@ -911,7 +911,7 @@ def save_report(page: str, out_path, hint: str = "") -> Path:
     return out
 
 
-def write_report(folder, out_path="report.html", options: ReportOptions | None = None,
+def write_report(folder, out_path=None, options: ReportOptions | None = None,
                  log: Callable[[str], None] = _quiet, hint: str = "") -> Path:
     """Write the HTML report of every flight condition found in ``folder``.
 
@@ -920,8 +920,9 @@ def write_report(folder, out_path="report.html", options: ReportOptions | None =
     folder : path-like
         Searched recursively for ``*.h5`` systems files (see
         :func:`find_conditions`).
-    out_path : path-like
-        The HTML file to write.
+    out_path : path-like, optional
+        The HTML file to write; default ``folder/report.html`` (beside the
+        inputs, not the current folder).
     options : ReportOptions, optional
         Frequency grid, simulation length and excitations, requirements.
     log : callable, optional
@@ -942,6 +943,8 @@ def write_report(folder, out_path="report.html", options: ReportOptions | None =
     """
     opt = options or ReportOptions()
     t0 = time.perf_counter()
+    if out_path is None:
+        out_path = Path(folder) / "report.html"
     if Path(out_path).parent.is_dir():
         check_folder(Path(out_path).parent, hint)          # say it before the work
     results = analyze_trajectory(folder, opt, log)
