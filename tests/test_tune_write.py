@@ -149,8 +149,9 @@ LOOP = Path(__file__).resolve().parent / "data" / "tune" / "lead_double_integrat
 
 
 @pytest.mark.parametrize("written,rewritten", [
-    ("  1,1,-1.0,K        loop gain", "  1,1,-2.5,K        loop gain"),          # commas, as the parser reads them
-    ("  1  1  -1.0D+00  K        loop gain", "  1  1  -2.5  K        loop gain"),  # a Fortran D exponent
+    ("  1,1,-1.0,K        loop gain", "  1,1,-2.500,K        loop gain"),      # commas, as the parser reads them
+    # a Fortran D exponent, kept (the file's own format); the label as near its column as fits
+    ("  1  1  -1.0D+00  K        loop gain", "  1  1  -2.500D+00 K        loop gain"),
 ])
 def test_a_wiring_gain_is_rewritten_however_the_file_writes_its_numbers(tmp_path, written, rewritten):
     from flixpy.tuning.params import replacements, resolve, source_lines
@@ -170,3 +171,48 @@ def test_a_wiring_gain_is_rewritten_however_the_file_writes_its_numbers(tmp_path
     p.write_text("\n".join(lines))
     assert resolve({"dataset": "Lead-Lag Loop", "gain": "K", "bounds": [-100.0, -0.1]},
                    parse_file(p)).nominal == -2.5
+
+
+# ------------------------------------------------- each line keeps its own format (issue 21)
+def _edit(decl, value):
+    from flixpy.tuning.params import replacements, resolve, source_lines
+
+    inp = parse_file(T82)
+    k = resolve(decl, inp)
+    (new,) = replacements(inp, [k], [value])
+    lines = source_lines(inp)
+    out = {}
+    for t in k.targets:
+        out.update(t.text_edit(new, lines, 4))
+    return lines, out
+
+
+def test_a_gain_keeps_its_digits_and_its_label_column():
+    """``-2.0800  Kn_r`` tuned to -2.1 was written ``-2.1  Kn_r``: fewer digits
+    than the file's, the label moved left."""
+    lines, out = _edit({"dataset": "Flight Control System", "gain": "Kn_r",
+                        "bounds": [-4.0, -1.0]}, -2.1)
+    (n, text), = out.items()
+    assert lines[n - 1] == "  6  6  -2.0800  Kn_r"
+    assert text == "  6  6  -2.1000  Kn_r"
+    lines, out = _edit({"dataset": "Flight Control System", "gain": "Km_the",
+                        "bounds": [-0.5, -0.01]}, -0.108)
+    (text,) = out.values()
+    assert text.split() == ["2", "2", "-0.1080", "Km_the"]
+    assert text.index("Km_the") == lines[427].index("Km_the")
+
+
+def test_a_lead_lag_stays_normalized_as_the_file_writes_it():
+    """The file writes ``(s/z + 1)/(s/p + 1)`` as ``Numer 1/z 1.0``, ``Denom 1/p
+    1.0``; a tuned pole was written un-normalized (``Numer 1.2232718 1.3089``,
+    ``Denom 0.052356 1.3089``)."""
+    lines, out = _edit({"dataset": "Flight Control System", "block": "Yaw Lead-Lag",
+                        "field": "pole", "bounds": [5.0, 50.0]}, 25.0)
+    assert lines[414:416] == ["Numer  0.93458  1.0", "Denom  0.052356  1.0"]
+    numer = [float(x) for x in out[415].split()[1:]]
+    denom = [float(x) for x in out[416].split()[1:]]
+    assert numer == pytest.approx([0.93458, 1.0], rel=1e-12)        # the zero 1/0.93458 kept
+    assert denom == pytest.approx([1 / 25.0, 1.0], rel=1e-7)        # closed form
+    assert "(s/1.07+1)/(s/25.0+1)" in out[414]
+    # at least the digits the file wrote (0.93458 has five)
+    assert all(len(t.replace(".", "").lstrip("0")) >= 5 for t in out[415].split()[1:])

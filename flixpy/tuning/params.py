@@ -43,7 +43,7 @@ from ..parameters import WIRING, Parameter, coefficient, wiring_gains, wiring_la
 from . import filters
 
 __all__ = ["FreeParameter", "Target", "WiringGain", "FilterField", "resolve", "replacements",
-           "source_lines", "format_number"]
+           "source_lines", "format_number", "format_like"]
 
 #: How messages name the wiring sections (:data:`flixpy.parameters.WIRING`).
 _SECTIONS = {"from_inputs": "from input", "from_blocks": "from block", "to_outputs": "output from block"}
@@ -66,6 +66,38 @@ def format_number(x: float, digits: int) -> str:
             mant += ".0"
         return f"{mant}E{int(ex):+03d}"
     return s if "." in s else s + ".0"
+
+
+_OLD_NUMBER = re.compile(r"(?P<int>\d*)(?P<dot>\.?)(?P<frac>\d*)(?P<exp>[eEdD][+-]?\d+)?")
+
+
+def _significant(token: str) -> int:
+    """Significant digits a number is written with (``-2.0800``: 5)."""
+    return len(re.split(r"[eEdD]", token.lstrip("+-"))[0].replace(".", "").lstrip("0"))
+
+
+def format_like(x: float, old: str, digits: int) -> str:
+    """``x`` written the way the file wrote ``old``, with at least
+    ``digits`` and at least ``old``'s significant digits.
+
+    A fixed-point number keeps at least its decimals, trailing zeros
+    included (``-2.0800`` -> ``-2.1000``, not ``-2.1``); one with an
+    exponent keeps its letter (``1.0D+00`` -> ``2.500D+00``).  Anything
+    else, or a number fixed point cannot hold, is :func:`format_number`'s.
+    """
+    sig = max(digits, _significant(old))
+    m = _OLD_NUMBER.fullmatch(old.lstrip("+-"))
+    if m is None or x == 0.0 or not math.isfinite(x):
+        return format_number(x, sig)
+    frac = m.group("frac")
+    if m.group("exp"):
+        s = f"{x:.{max(sig - 1, len(frac), 1)}E}"
+        return s.replace("E", m.group("exp")[0])
+    mag = math.floor(math.log10(abs(x)))
+    dec = max(len(frac), sig - 1 - mag, 1 if m.group("dot") else 0)
+    if mag > 15 or dec > 17:
+        return format_number(x, sig)
+    return f"{x:.{dec}f}"
 
 
 # --------------------------------------------------------------------------- targets
@@ -101,18 +133,30 @@ def tokens(line: str) -> list[str]:
     return [t for t in re.split(_SEPARATOR, line) if t]
 
 
-def replace_tokens(line: str, values: list[str], first: int) -> str:
+def replace_tokens(line: str, values: list[str], first: int, keep_columns: bool = False) -> str:
     """``line`` with its number tokens ``first, first+1, ...`` (:func:`tokens`)
-    replaced by ``values`` (the separators and any trailing text kept)."""
+    replaced by ``values`` (the separators and any trailing text kept).
+
+    ``keep_columns``: the blanks after a replaced number absorb the change
+    of its length (one blank at least), so the words after it (a gain's
+    label) stay in their column."""
     parts = re.split(f"({_SEPARATOR})", line)     # words at even places, separators at odd
     k = 0
     out = []
     todo = dict(enumerate(values, start=first))
+    shift = 0               # length change of the number just replaced
     for i, p in enumerate(parts):
         if i % 2 == 0 and p:
+            shift = 0
             if k in todo and NUMBER.match(p):
-                p = todo.pop(k)
+                new = todo.pop(k)
+                shift = len(new) - len(p)
+                p = new
             k += 1
+        elif i % 2 == 1 and keep_columns and shift and p.strip(" ") == "" \
+                and i + 1 < len(parts) and parts[i + 1]:
+            p = " " * max(1, len(p) - shift)    # the blanks right after it absorb it
+            shift = 0
         out.append(p)
     if todo:
         raise FlixpyError(f"cannot rewrite this line: fewer numbers than expected: {line.strip()!r}")
@@ -145,10 +189,10 @@ class WiringGain(Target):
         old = tokens(lines[self.line - 1])[2]
         if to_float(old) == g:
             return {}
-        # as many significant digits as the file's number has, at least ``digits``
-        have = len(re.split(r"[eEdD]", old.lstrip("+-"))[0].replace(".", "").lstrip("0"))
-        return {self.line: replace_tokens(lines[self.line - 1],
-                                           [format_number(g, max(digits, have))], 2)}
+        # the file's own format and as many significant digits as its number
+        # has, at least ``digits``; the label stays in its column
+        return {self.line: replace_tokens(lines[self.line - 1], [format_like(g, old, digits)], 2,
+                                          keep_columns=True)}
 
 
 @dataclass
@@ -181,18 +225,40 @@ class FilterField(Target):
     def text_edit(self, d, lines, digits):
         num, den = self.coefficients(d)
         out = {}
-        for offset, coefs, word in ((1, num, "Numer"), (2, den, "Denom")):
+        for offset, word in ((1, "Numer"), (2, "Denom")):
             n = self.line + offset
-            text = lines[n - 1]
-            if not text.lstrip().lower().startswith(word.lower()):
+            if not lines[n - 1].lstrip().lower().startswith(word.lower()):
                 raise FlixpyError(f"cannot rewrite block {self.number}: line {n} is not its "
                                   f"'{word}' line", line=n)
-            out[n] = replace_tokens(text, [format_number(c, max(digits + 3, 8)) for c in coefs], 1)
+        num, den = _normalized_like(num, den, tokens(lines[self.line + 1])[1:])
+        for offset, coefs in ((1, num), (2, den)):
+            n = self.line + offset
+            text = lines[n - 1]
+            old = tokens(text)[1:]
+            out[n] = replace_tokens(text, [format_like(c, o, max(digits + 3, 8)) if NUMBER.match(o)
+                                           else format_number(c, max(digits + 3, 8))
+                                           for c, o in zip(coefs, old + [""] * len(coefs))], 1)
         header = _relabel(lines[self.line - 1], filters.parameters(num, den, self.shape), self.shape,
                           digits)
         if header != lines[self.line - 1]:
             out[self.line] = header
         return out
+
+
+def _normalized_like(num, den, old_den) -> tuple[list[float], list[float]]:
+    """``num``, ``den`` scaled together (the transfer function unchanged) so
+    that the denominator coefficient the file wrote as 1 is 1 again: a
+    lead-lag written ``Numer 1/z 1.0``, ``Denom 1/p 1.0`` stays in that form
+    (the filters compute monic denominators, ``Denom 1.0 p``)."""
+    try:
+        old = [to_float(t) for t in old_den]
+    except (ValueError, FlixpyError):
+        return num, den
+    j = next((k for k, v in enumerate(old) if v == 1.0 and k < len(den) and den[k] != 0.0), None)
+    if j is None or den[j] == 1.0:
+        return num, den
+    c = 1.0 / den[j]
+    return [v * c for v in num], [v * c for v in den]
 
 
 _NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
