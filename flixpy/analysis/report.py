@@ -426,16 +426,29 @@ def _mark_steady_state(fig, tracking, shown, t_end, opt: ReportOptions) -> None:
         a.set_xlim(0.0, shown)
     if not tracking:
         return
+    from matplotlib.transforms import offset_copy
+
     ax.axhline(opt.command_deg, color="k", linestyle="--", linewidth=0.8, gid="reference",
                label=f"command {opt.command_deg:g}°")
-    for r in tracking:
+    bad = [r for r in tracking if r["flag"]]
+    if len(bad) < len(tracking):
+        ax.text(0.995, opt.command_deg, f"{len(tracking) - len(bad)} of {len(tracking)} within "
+                f"{100 * opt.settling_band:g} % at {t_end:.0f} s", ha="right", va="bottom",
+                transform=ax.get_yaxis_transform(), fontsize=7, gid="reference label")
+    lo, hi = ax.get_ylim()
+    last = None
+    for r in sorted(bad, key=lambda r: r["final"]):     # labels stacked when close
         color = next((c for lab, c in colors.items() if r["series"].endswith(lab)
                       or lab.startswith(r["series"].split(" (")[0])), "0.3")
         ax.axhline(r["final"], color=color, linestyle=":", linewidth=0.9, gid="reference")
-        ax.text(0.995, r["final"], f"{r['final']:.2f}° at {t_end:.0f} s",
-                transform=ax.get_yaxis_transform(), ha="right", va="bottom", fontsize=7,
-                color=color, gid="reference label")
-    bad = [r for r in tracking if r["flag"]]
+        up = 0.0
+        if last is not None and (r["final"] - last[0]) < 0.06 * (hi - lo):
+            up = last[1] + 8.0
+        last = (r["final"], up)
+        ax.text(0.995, r["final"], f"{r['final']:.2f}° at {t_end:.0f} s", ha="right",
+                va="bottom", transform=offset_copy(ax.get_yaxis_transform(), fig=fig, y=up,
+                                                   units="points"),
+                fontsize=7, color=color, gid="reference label")
     if bad:
         ax.text(0.01, 0.97, "TRACKING ERROR: " + ", ".join(
                 f"{r['series'].split(': ', 1)[-1].split(' (')[0]} {r['final']:.2f}°"
