@@ -157,6 +157,8 @@ def test_charts_draw_into_the_notebooks_own_axes(t82, loops):
     assert ln.axes is axn
     t, yt, _u = fa.time_response(t82.system(CLOSED), 5.0, steps=[(2, np.radians(1.0), 0.5)])
     (tl,) = fa.time_plot(t, [("pitch", yt[:, 1])], ax=axt)
+    (nl,) = fa.nyquist_plot([("pitch", w, L)], ax=Figure().subplots())
+    assert nl.get_gid() == "curve"
     assert tl.axes is axt and len(fig.axes) == 4          # no figure or axes of its own
     with pytest.raises(flixpy.FlixpyError, match="draws into 2 axes"):
         fa.bode_plot([("pitch", w, L)], ax=axm)

@@ -346,7 +346,7 @@ def analyze_closed_loop(cond: Condition, opt: ReportOptions,
     if cmd:
         series, panels = _series(cl, ys["step"], groups)
         tt, ss, cut = _cut_divergent(t, series)
-        tracking = tracking_errors(cl, cmd, groups[0], ss, opt) if cut is None else []
+        tracking = tracking_errors(cl, cmd, groups[0], tt, ss, opt) if cut is None else []
         shown = transient_window(tt, [ss[r["series"]] for r in tracking], opt)
         res.step = {"inputs": [cl.inputs[j] for j in cmd], "diverges_at": cut,
                     "summary": _summ(tt, ss, opt.command_start, opt.settling_band),
@@ -367,7 +367,7 @@ def analyze_closed_loop(cond: Condition, opt: ReportOptions,
     return res
 
 
-def tracking_errors(cl: System, cmd, attitudes, series, opt: ReportOptions) -> list[dict]:
+def tracking_errors(cl: System, cmd, attitudes, t, series, opt: ReportOptions) -> list[dict]:
     """The steady state of each commanded attitude against its command.
 
     ``cmd``: the stepped command inputs, ``attitudes``: the output indices of
@@ -375,10 +375,13 @@ def tracking_errors(cl: System, cmd, attitudes, series, opt: ReportOptions) -> l
     One dict per attitude output a command commands
     (:func:`flixpy.analysis.sim.commanded_outputs`): ``series`` (its name),
     ``command`` and ``final`` (deg, the last sample of a simulation run until
-    the attitudes settle), ``error`` (final - command) and ``flag``: True
-    when ``|error|`` exceeds the settling band of the command (a tracking
+    the attitudes settle), ``error`` (final - command), ``settled`` (the
+    response has settled within the band of its final value by the end of
+    the run: the last sample is its steady state) and ``flag``: True when it
+    has and ``|error|`` exceeds the settling band of the command (a tracking
     error: the loop does not hold the commanded attitude)."""
     from .sim import commanded_outputs
+    from .stepinfo import step_info
 
     which = commanded_outputs(cl, cmd)
     out = []
@@ -390,9 +393,12 @@ def tracking_errors(cl: System, cmd, attitudes, series, opt: ReportOptions) -> l
             continue
         final = float(series[name][-1])
         err = final - opt.command_deg
+        settled = bool(opt.command_start < t[-1] and step_info(
+            t, series[name], step_time=opt.command_start,
+            settling_threshold=opt.settling_band).settled)
         out.append({"series": name, "input": cl.inputs[which[i]], "command": opt.command_deg,
-                    "final": final, "error": err,
-                    "flag": bool(abs(err) > opt.settling_band * abs(opt.command_deg))})
+                    "final": final, "error": err, "settled": settled,
+                    "flag": settled and bool(abs(err) > opt.settling_band * abs(opt.command_deg))})
     return out
 
 
@@ -431,8 +437,9 @@ def _mark_steady_state(fig, tracking, shown, t_end, opt: ReportOptions) -> None:
     ax.axhline(opt.command_deg, color="k", linestyle="--", linewidth=0.8, gid="reference",
                label=f"command {opt.command_deg:g}°")
     bad = [r for r in tracking if r["flag"]]
-    if len(bad) < len(tracking):
-        ax.text(0.995, opt.command_deg, f"{len(tracking) - len(bad)} of {len(tracking)} within "
+    ok = [r for r in tracking if r["settled"] and not r["flag"]]
+    if ok:
+        ax.text(0.995, opt.command_deg, f"{len(ok)} of {len(tracking)} within "
                 f"{100 * opt.settling_band:g} % at {t_end:.0f} s", ha="right", va="bottom",
                 transform=ax.get_yaxis_transform(), fontsize=7, gid="reference label")
     lo, hi = ax.get_ylim()
@@ -762,11 +769,13 @@ def _tracking_html(tracking, opt: ReportOptions) -> str:
     rows = ["<table><tr><th class='l'>commanded attitude</th><th>command (deg)</th>"
             "<th>steady state (deg)</th><th>error (deg)</th><th>error (%)</th></tr>"]
     for r in tracking:
-        cls = " class='bad'" if r["flag"] else ""
+        cls = " class='bad'" if r["flag"] else ""        # on the cells: rows 'bad' are requirements
         pct = 100.0 * r["error"] / r["command"] if r["command"] else math.nan
-        rows.append(f"<tr{cls}><td class='l'>{_e(r['series'])}</td><td>{r['command']:g}</td>"
-                    f"<td>{r['final']:.4g}</td><td>{r['error']:+.4g}</td><td>{pct:+.1f}"
-                    + (" TRACKING ERROR" if r["flag"] else "") + "</td></tr>")
+        what = " TRACKING ERROR" if r["flag"] else ("" if r.get("settled", True) else
+                                                    " (not settled: not the steady state)")
+        rows.append(f"<tr><td class='l'>{_e(r['series'])}</td><td>{r['command']:g}</td>"
+                    f"<td{cls}>{r['final']:.4g}</td><td{cls}>{r['error']:+.4g}</td>"
+                    f"<td{cls}>{pct:+.1f}{what}</td></tr>")
     rows.append("</table>")
     bad = [r for r in tracking if r["flag"]]
     note = (f"<p class='bad'>Tracking error: {len(bad)} of {len(tracking)} commanded attitudes "
