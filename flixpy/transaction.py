@@ -25,6 +25,11 @@ process that no longer exists.
 
 :class:`FileLock` (:mod:`flixpy.filelock`, imported here) is the lock that
 keeps two runs from writing the same systems file at once.
+
+Two checks of what the files are: :func:`check_output_name` and
+:func:`check_inside` keep a file name an input gives for an output inside
+the output folder; :func:`read_regular_file` reads only a regular file (a
+FIFO or a device is refused without blocking), at most a given size.
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ from .filelock import FileLock, windows_pid_alive
 
 __all__ = ["Transaction", "FileLock", "recover", "remove_stale_temps", "write_file",
            "os_error", "check_regular_file", "check_folder", "check_target", "journal_path",
-           "lock_path"]
+           "lock_path", "check_output_name", "check_inside", "read_regular_file"]
 
 _CHUNK = 1 << 20
 _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.flixpy-(?P<pid>[0-9]+)-[0-9a-f]{8}\.tmp$")
@@ -105,6 +110,65 @@ def check_regular_file(path, what: str = "input file") -> Path:
     return path
 
 
+def read_regular_file(path, what: str = "input file", limit: int | None = None) -> bytes:
+    """The bytes of ``path`` if it is a regular file (after symbolic links) of
+    at most ``limit`` bytes (None: any size).
+
+    The file is checked before it is opened (``os.stat``), opened with
+    ``O_NONBLOCK`` (opening a FIFO for reading otherwise waits for a writer)
+    and checked again on the open file (``os.fstat``), so that a FIFO, a
+    device (``/dev/urandom`` never ends) or a socket is refused, never read.
+    At most ``limit + 1`` bytes are read, whatever the size says.
+
+    Raises
+    ------
+    FlixpyError
+        Naming the file (``error.file``): no such file, a folder, not a
+        regular file, larger than ``limit``, or the system's reason.
+    """
+    path = Path(path)
+    fname = str(path)
+    a = "an" if what[0] in "aeiou" else "a"
+
+    def refuse(st) -> None:
+        if stat.S_ISDIR(st.st_mode):
+            raise FlixpyError(f"is a folder, not {a} {what}", file=fname)
+        if not stat.S_ISREG(st.st_mode):
+            raise FlixpyError(f"not a regular file ({_kind(st.st_mode)}); expected {a} {what}",
+                              file=fname)
+        if limit is not None and st.st_size > limit:
+            raise FlixpyError(_too_large(st.st_size, limit, what), file=fname)
+
+    try:
+        refuse(os.stat(path))
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise FlixpyError(f"no such {what}", file=fname) from None
+    except OSError as e:
+        raise FlixpyError(f"cannot read the {what}: {e.strerror or e}", file=fname) from None
+    try:
+        refuse(os.fstat(fd))              # the file opened is the one checked
+        chunks, size = [], 0
+        while True:
+            chunk = os.read(fd, _CHUNK if limit is None else min(_CHUNK, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+            if limit is not None and size > limit:
+                raise FlixpyError(_too_large(size, limit, what, more=True), file=fname)
+    except OSError as e:
+        raise FlixpyError(f"cannot read the {what}: {e.strerror or e}", file=fname) from None
+    finally:
+        os.close(fd)
+    return b"".join(chunks)
+
+
+def _too_large(size: int, limit: int, what: str, more: bool = False) -> str:
+    return (f"{'more than ' if more else ''}{limit if more else size} bytes: too large for "
+            f"{'an' if what[0] in 'aeiou' else 'a'} {what} (at most {limit} bytes)")
+
+
 def _kind(mode: int) -> str:
     for test, name in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
                        (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
@@ -128,6 +192,43 @@ def check_folder(folder, hint: str = "") -> None:
         except (OSError, AttributeError):       # AttributeError: no statvfs (Windows)
             pass
         raise os_error(OSError(code, os.strerror(code)), folder / "x", hint)
+
+
+# ---------------------------------------------------------------------------
+# output names an input file gives
+
+_DRIVE = re.compile(r"^[A-Za-z]:")
+
+
+def check_output_name(name: str, what: str) -> str:
+    """``name`` if, as a file name an input file gives for an output, it stays
+    inside the output folder: not absolute (``/x.m``, ``\\x.m``, ``C:x.m``)
+    and without ``..``; else a :class:`FlixpyError` (an untrusted input must
+    not overwrite a user's ``startup.m``).  :func:`check_inside` checks the
+    name against the folder once it is known (symbolic links)."""
+    shown = name if len(name) <= 200 else name[:197] + "..."
+    if os.path.isabs(name) or name.startswith(("/", "\\")) or _DRIVE.match(name):
+        raise FlixpyError(f"{what} '{shown}' is an absolute path: expected a file name "
+                          "relative to the output folder")
+    if ".." in name:
+        raise FlixpyError(f"{what} '{shown}' contains '..': expected a file name inside "
+                          "the output folder")
+    return name
+
+
+def check_inside(target, folder, given: str, what: str) -> Path:
+    """``target`` (``folder`` / ``given``) if it resolves inside ``folder``
+    after symbolic links (of its folders and of the file itself), else a
+    :class:`FlixpyError`; ``given`` is also checked by :func:`check_output_name`."""
+    check_output_name(given, what)
+    target, folder = Path(target), Path(folder)
+    real_folder = os.path.realpath(folder)
+    real = os.path.realpath(target)
+    if os.path.commonpath([real_folder, real]) != real_folder or real == real_folder:
+        shown = given if len(given) <= 200 else given[:197] + "..."
+        raise FlixpyError(f"{what} '{shown}' resolves outside the output folder (to {real}, "
+                          f"through a symbolic link): expected a file inside {_folder_name(folder)}")
+    return target
 
 
 # ---------------------------------------------------------------------------
@@ -363,11 +464,11 @@ def _apply(temps, journal: Path | None) -> None:
 def _finish_dead_commit(journal: Path) -> None:
     """A journal left where this commit writes its own: complete it if the
     process that wrote it is gone; refuse while it runs."""
-    if not journal.exists():
+    if not os.path.lexists(journal):
         return
     try:
-        pid = int(json.loads(journal.read_text(encoding="ascii")).get("pid", -1))
-    except (OSError, ValueError, AttributeError, TypeError):
+        pid = int(json.loads(_read_journal(journal)).get("pid", -1))
+    except (FlixpyError, ValueError, AttributeError, TypeError):
         pid = -1
     if pid > 0 and pid != os.getpid() and _pid_alive(pid):
         raise FlixpyError(f"{journal.parent / journal.name}: another flixpy process (pid {pid}) "
@@ -382,16 +483,20 @@ def recover(journal, log: Callable[[str], None] = _quiet) -> list[Path]:
     outputs put in place (empty when there was no journal).
     """
     journal = Path(journal)
-    try:
-        text = journal.read_text(encoding="ascii")
-    except FileNotFoundError:
+    if not os.path.lexists(journal):
         return []
-    except (OSError, UnicodeDecodeError) as e:
+    try:
+        text = _read_journal(journal)
+    except (FlixpyError, UnicodeDecodeError) as e:
+        why = e.message.removeprefix("cannot read the commit journal: ") \
+            if isinstance(e, FlixpyError) else str(e)
         raise FlixpyError(f"{journal}: cannot read the commit journal of an interrupted "
-                          f"run: {getattr(e, 'strerror', None) or e}") from None
+                          f"run: {why}") from None
     try:
         doc = json.loads(text)
         pairs = [(journal.parent / t, journal.parent / r) for t, r in doc["files"]]
+        if not all(_is_temp_of(tmp, real) for tmp, real in pairs):
+            raise ValueError("a file that is not a temporary file beside its target")
     except (ValueError, KeyError, TypeError):
         raise FlixpyError(f"{journal}: damaged commit journal of an interrupted run; "
                           "check the files it names and delete it") from None
@@ -411,6 +516,25 @@ def recover(journal, log: Callable[[str], None] = _quiet) -> list[Path]:
     if done:
         log(f"completed the interrupted commit of {', '.join(p.name for p in done)}")
     return done
+
+
+def _is_temp_of(tmp: Path, real: Path) -> bool:
+    """Whether ``tmp`` is named as flixpy names a temporary file of ``real``,
+    beside it (a journal planted by someone else cannot move other files)."""
+    m = _TEMP_RE.match(tmp.name)
+    return (m is not None and m.group("name") == real.name
+            and os.path.normpath(tmp.parent) == os.path.normpath(real.parent))
+
+
+#: The largest commit journal read: a journal names each output twice (some
+#: 200 bytes); a run writes a few dozen.
+_MAX_JOURNAL_BYTES = 1 << 20
+
+
+def _read_journal(journal: Path) -> str:
+    """The text of a commit journal (a regular file: a FIFO put in its place
+    does not block the run that completes it)."""
+    return read_regular_file(journal, "commit journal", limit=_MAX_JOURNAL_BYTES).decode("ascii")
 
 
 def _pid_alive(pid: int) -> bool:
