@@ -1,7 +1,7 @@
 """flixpy's TOML files (requirements, tune files): read and decoded, errors located.
 
-Both kinds are TOML (Python 3.11 ``tomllib``; on 3.10 the ``tomli`` package
-when installed, otherwise reading one is an error that says so).  A file
+Both kinds are TOML, read with the standard library's ``tomllib`` (flixpy
+needs Python 3.11 or later).  A file
 that cannot be read, or is not valid TOML, is one :class:`FlixpyError`
 naming the file, and the line for a syntax error.  Only a regular file of
 at most :data:`flixpy.limits.MAX_TOML_BYTES` is read (a FIFO or a device is
@@ -15,6 +15,7 @@ of each kind's module (:mod:`flixpy.analysis.requirements`,
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
 
 from .errors import FlixpyError
@@ -69,18 +70,16 @@ def parse_toml(text: str, source: str, what: str) -> dict:
     Raises
     ------
     FlixpyError
-        "not valid TOML: ..." naming ``source`` and the line, or that no
-        TOML reader is installed (Python 3.10 without ``tomli``).
+        "not valid TOML: ..." naming ``source`` and the line.
     """
-    toml = _toml(what)
     check_depth(text, source)
     try:
-        return toml.loads(text)
+        return tomllib.loads(text)
     except RecursionError:      # what check_depth does not foresee: still one line
         raise FlixpyError(f"nested too deep: expected arrays, inline tables and dotted keys "
                           f"nested at most {MAX_TOML_DEPTH} levels deep "
                           "(flixpy.limits.MAX_TOML_DEPTH)", file=source) from None
-    except toml.TOMLDecodeError as exc:
+    except tomllib.TOMLDecodeError as exc:
         m = _AT_LINE.search(str(exc))
         msg = _AT_LINE.sub("", str(exc))
         raise FlixpyError(f"not valid TOML: {msg}", file=source,
@@ -181,18 +180,6 @@ def _escaped(text: str, j: int) -> bool:
 def _too_deep(source: str, line: int, what: str) -> None:
     raise FlixpyError(f"{what} nested more than {MAX_TOML_DEPTH} levels deep: expected at most "
                       f"{MAX_TOML_DEPTH} (flixpy.limits.MAX_TOML_DEPTH)", file=source, line=line)
-
-
-def _toml(what: str):
-    try:
-        import tomllib
-    except ImportError:                     # Python 3.10
-        try:
-            import tomli as tomllib         # type: ignore[no-redef]
-        except ImportError:
-            raise FlixpyError(f"reading a {what} needs Python 3.11 (tomllib) or the 'tomli' "
-                              "package on Python 3.10") from None
-    return tomllib
 
 
 def as_float(v) -> float | None:
