@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import io
 import re
-import secrets
 from pathlib import Path
 
 import numpy as np
@@ -83,16 +82,21 @@ def _check_str(s: str, what: str, path) -> str:
 # writing
 
 def hdf5_image(fill) -> bytes:
-    """The bytes of an HDF5 file that ``fill(f)`` builds in memory (h5py's
-    core driver, no backing store): any HDF5 output flixpy writes is made
-    this way and written by :mod:`flixpy.transaction`."""
+    """The bytes of an HDF5 file that ``fill(f)`` builds in memory (an
+    ``io.BytesIO``, h5py's file-object driver): any HDF5 output flixpy
+    writes is made this way and written by :mod:`flixpy.transaction`.
+
+    The bytes are taken after the file is closed, when HDF5 has finished
+    its superblock: the image of a file still open (``get_file_image`` of
+    the core driver) carries a stale superblock checksum with HDF5 1.12 and
+    1.14 (h5py 3.8 to 3.13 at least; HDF5 2.0 in h5py 3.16 does not) and
+    reads back as "incorrect metadata checksum".
+    """
     h5py = _h5py()
-    # a unique name: the core driver keeps it in memory only
-    with h5py.File(f"flixpy-memory-{secrets.token_hex(8)}.h5", "w", driver="core",
-                   backing_store=False, libver=_LIBVER) as f:
+    buf = io.BytesIO()
+    with h5py.File(buf, "w", libver=_LIBVER) as f:
         fill(f)
-        f.flush()
-        return bytes(f.id.get_file_image())
+    return buf.getvalue()
 
 
 def hdf5_bytes(sf: SystemsFile, path="<memory>") -> bytes:

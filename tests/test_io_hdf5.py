@@ -126,3 +126,25 @@ def test_nul_in_string_is_refused(tmp_path):
     sf = SystemsFile(matrices=[Matrix("K", "bad\x00title", [[1.0]])])
     with pytest.raises(FlixpyError, match="NUL"):
         write_hdf5(sf, tmp_path / "n.h5")
+
+
+def test_image_opens_in_the_hdf5_library_that_wrote_it():
+    """The bytes of ``hdf5_image`` open in h5py itself, checksums verified.
+
+    With h5py 3.8 to 3.13 (HDF5 1.12/1.14; 3.8 is the lowest pyproject.toml
+    allows, .ci/run tests it) the image of a file still open carried a stale
+    superblock checksum: every systems file flixpy wrote was unreadable
+    ("incorrect metadata checksum").  h5py's own reader, not flixpy's, says so."""
+    import io
+
+    from flixpy.io_hdf5 import hdf5_image
+
+    def fill(f):
+        f.attrs["what"] = "test"
+        f.create_dataset("a", data=np.arange(6.0).reshape(2, 3), chunks=(2, 3), fletcher32=True)
+
+    data = hdf5_image(fill)
+    assert data[:8] == b"\x89HDF\r\n\x1a\n"
+    with h5py.File(io.BytesIO(data), "r") as f:
+        assert f.attrs["what"] == "test"
+        assert np.array_equal(f["a"][()], np.arange(6.0).reshape(2, 3))
