@@ -48,7 +48,9 @@ def test_freq_csv_matches_loop_transfer(capsys, models, tmp_path):
     ol, _ = three_axis_models()
     L = loop_transfer(ol, 2, +1)
     s = 1j * w[:, None, None]
-    h = (L.C @ np.linalg.solve(s * np.eye(L.n_states) - L.A, L.B) + L.D)[:, 0, 0]
+    # B as a stack of matrices: numpy < 2 reads a 2-D right-hand side of a 3-D solve as vectors
+    X = np.linalg.solve(s * np.eye(L.n_states) - L.A, np.broadcast_to(L.B, (w.size, *L.B.shape)))
+    h = (L.C @ X + L.D)[:, 0, 0]
     np.testing.assert_allclose(data[:, 3] + 1j * data[:, 4], h, rtol=1e-8)
     np.testing.assert_allclose(data[:, 1], 20 * np.log10(np.abs(h)), rtol=1e-8, atol=1e-8)
     assert np.all(np.abs(np.diff(data[:, 2])) < 90)                   # unwrapped phase

@@ -115,7 +115,9 @@ def test_from_plain_python_control_systems():
     s = System.from_control(G, title="G")
     assert s.title == "G" and s.n_states == 2 and s.n_inputs == s.n_outputs == 1
     w = np.array([0.1, 1.0, 10.0])
-    h = (s.C @ np.linalg.solve(1j * w[:, None, None] * np.eye(2) - s.A, s.B) + s.D)[:, 0, 0]
+    # B as a stack of matrices: numpy < 2 reads a 2-D right-hand side of a 3-D solve as vectors
+    X = np.linalg.solve(1j * w[:, None, None] * np.eye(2) - s.A, np.broadcast_to(s.B, (w.size, 2, 1)))
+    h = (s.C @ X + s.D)[:, 0, 0]
     np.testing.assert_allclose(h, 2.0 / ((1j * w) ** 2 + 3j * w + 2.0), rtol=1e-12)
     ss = control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="f", outputs="z",
                     states="q", name="lag")
