@@ -131,7 +131,7 @@ def test_nul_in_string_is_refused(tmp_path):
 def test_image_opens_in_the_hdf5_library_that_wrote_it():
     """The bytes of ``hdf5_image`` open in h5py itself, checksums verified.
 
-    With h5py 3.8 to 3.13 (HDF5 1.12/1.14; 3.8 is the lowest pyproject.toml
+    With h5py 3.8 to 3.13 (HDF5 1.12/1.14; 3.10 is the lowest pyproject.toml
     allows, .ci/run tests it) the image of a file still open carried a stale
     superblock checksum: every systems file flixpy wrote was unreadable
     ("incorrect metadata checksum").  h5py's own reader, not flixpy's, says so."""
