@@ -89,8 +89,8 @@ def hdf5_image(fill) -> bytes:
     The bytes are taken after the file is closed, when HDF5 has finished
     its superblock: the image of a file still open (``get_file_image`` of
     the core driver) carries a stale superblock checksum with HDF5 1.12 and
-    1.14 (h5py 3.8 to 3.13 at least; HDF5 2.0 in h5py 3.16 does not) and
-    reads back as "incorrect metadata checksum".
+    1.14 (h5py 3.8 to 3.15; HDF5 2.0 in h5py 3.16 does not) and reads back
+    as "incorrect metadata checksum".
     """
     h5py = _h5py()
     buf = io.BytesIO()

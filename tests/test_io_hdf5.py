@@ -131,7 +131,7 @@ def test_nul_in_string_is_refused(tmp_path):
 def test_image_opens_in_the_hdf5_library_that_wrote_it():
     """The bytes of ``hdf5_image`` open in h5py itself, checksums verified.
 
-    With h5py 3.8 to 3.13 (HDF5 1.12/1.14; 3.10 is the lowest pyproject.toml
+    With h5py 3.8 to 3.15 at least (HDF5 1.12/1.14; 3.15 is the lowest pyproject.toml
     allows, .ci/run tests it) the image of a file still open carried a stale
     superblock checksum: every systems file flixpy wrote was unreadable
     ("incorrect metadata checksum").  h5py's own reader, not flixpy's, says so."""
@@ -148,3 +148,20 @@ def test_image_opens_in_the_hdf5_library_that_wrote_it():
     with h5py.File(io.BytesIO(data), "r") as f:
         assert f.attrs["what"] == "test"
         assert np.array_equal(f["a"][()], np.arange(6.0).reshape(2, 3))
+
+
+def test_same_content_same_bytes_a_second_later():
+    """Two writes of the same content are byte-identical, whenever made.
+
+    h5py 3.10 to 3.14 (HDF5 1.14) stamp the groups' object headers with the
+    time of creation, so a rerun changed every .h5 file (the fault-injection
+    tests compare a rerun's outputs byte for byte); h5py 3.15, the lowest
+    pyproject.toml allows, does not."""
+    import time
+
+    from flixpy.io_hdf5 import hdf5_bytes
+
+    sf = random_sf(7)
+    first = hdf5_bytes(sf)
+    time.sleep(1.1)                        # HDF5 object times have a resolution of 1 s
+    assert hdf5_bytes(sf) == first
