@@ -18,6 +18,11 @@ A page may show code that it adds to flixpy (docs/adding_a_dataset_kind.md adds
 ``flixpy/programs/static_gain.py`` and the class ``StaticGain`` to ``flixpy/datasets.py``):
 what the top level of a ``file=`` block defines, and a module such a block is the
 whole of, count as existing on that page.
+
+Also: inline ``NAME = value`` of a flixpy constant has the constant's value
+(``CHECK_TOL = 1e-9``), a heading that names a source file names one that
+exists, and the two statements issue 23 found drifted (what ``call_program``
+catches; the frequency-response check's tolerance) say what the code does.
 """
 
 from __future__ import annotations
@@ -56,8 +61,8 @@ def flixpy_modules_by_last_part() -> dict[str, list[str]]:
     return out
 
 
-def _relative_name(p: str) -> str:
-    return str(p.relative_to(ROOT)) if isinstance(p, Path) else p
+def _relative_name(p: Path) -> str:
+    return str(p.relative_to(ROOT))
 
 
 def split_page(text: str):
