@@ -60,8 +60,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.sparse
-import scipy.sparse.csgraph
 from scipy.linalg.lapack import ztrsen, ztrsen_lwork, ztrtri
 
 from .errors import FlixpyError
@@ -225,13 +223,66 @@ class Spectrum:
 
 
 def _eig(Ab):
-    lam, yl, xr = scipy.linalg.eig(Ab, left=True, right=True)
+    """Eigenvalues, left and right eigenvectors, condition numbers and the real
+    Schur form ``(T, Z)`` of ``Ab``, from one Hessenberg QR: the Schur form
+    (LAPACK ``dgees``), then the eigenvectors of ``T`` (``dgeev`` on the
+    quasi-triangular ``T``, which converges at once) carried back by ``Z``
+    (``Ab = Z T Z^T``: ``x = Z x_T``, ``y = Z y_T``).  The eigenvalues are those
+    ``dgeev`` computes for ``Ab`` to rounding (the same ``dgehrd`` and ``dhseqr``);
+    this costs about what one ``dgeev`` with vectors does, and the complex Schur
+    form that clusters need follows without a second QR (:func:`_complex_schur`).
+    """
+    T, Z = scipy.linalg.schur(Ab, output="real")
+    lam, yl, xr = scipy.linalg.eig(T, left=True, right=True)
+    xr, yl = Z @ xr, Z @ yl
     nx = np.linalg.norm(xr, axis=0)
     ny = np.linalg.norm(yl, axis=0)
     yx = np.abs(np.sum(yl.conj() * xr, axis=0))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         kappa = np.where(yx > 0, nx * ny / yx, np.inf)
-    return lam, yl, xr, kappa
+    return lam, yl, xr, kappa, (T, Z)
+
+
+def _components(adjacent: np.ndarray) -> np.ndarray:
+    """Connected components of the graph of a symmetric boolean matrix, labelled
+    0, 1, ... in order of their first node (as ``scipy.sparse.csgraph``, whose
+    per-call overhead is many times the work on matrices of this size): each node
+    takes the smallest label among its neighbours, then the label of its label,
+    until nothing changes."""
+    n = adjacent.shape[0]
+    adj = adjacent | np.eye(n, dtype=bool)
+    label = np.arange(n)
+    while True:
+        new = np.where(adj, label[None, :], n).min(axis=1)
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1].reshape(n)
+
+
+def _complex_schur(T: np.ndarray, Z: np.ndarray):
+    """Complex Schur form ``(Tc, Q)``, ``Ab = Q Tc Q^H``, from the real one ``Ab = Z T Z^T``.
+
+    Each 2 x 2
+    blocks ``[[a, b], [c, d]]`` rotated by the unitary ``[[v0, -v1*], [v1, v0*]]``
+    whose first column ``v`` is the block's eigenvector ``(mu - d, c) / |.|``
+    (``scipy.linalg.rsf2csf``, all blocks at once: they are disjoint).  About four
+    times cheaper than ``zgees`` on ``Ab``; the rotation adds rounding of order ``eps |Ab|``,
+    as the Schur decomposition itself does.
+    """
+    n = T.shape[0]
+    i = np.flatnonzero(np.diag(T, -1) != 0.0)
+    G = np.eye(n, dtype=complex)
+    if i.size:
+        a, b, c, d = T[i, i], T[i, i + 1], T[i + 1, i], T[i + 1, i + 1]
+        mu = 0.5 * (a + d) + np.sqrt(complex(0.0) + (0.5 * (a - d)) ** 2 + b * c)
+        v0, v1 = mu - d, c + 0j
+        r = np.hypot(np.abs(v0), np.abs(v1))
+        v0, v1 = v0 / r, v1 / r
+        G[i, i], G[i + 1, i], G[i, i + 1], G[i + 1, i + 1] = v0, v1, -v1.conj(), v0.conj()
+    Tc = np.triu(G.conj().T @ T @ G)
+    return Tc, Z @ G
 
 
 def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -364,7 +415,20 @@ def _circle_clear(T22: np.ndarray, c: complex, R: float, eta: float) -> bool:
     return False
 
 
-def _cluster_radius(schur, members, lam, eta):
+def _henrici_upper(eta: float, u: float, k: int) -> float:
+    """An upper bound of :func:`_henrici`'s radius in closed form: at
+    ``rho = max_j (k eta u^j)^(1/(j+1))`` every term ``eta u^j / rho^(j+1)`` of
+    the sum is at most ``1/k``, so the sum is at most 1 and the root (where the
+    decreasing sum equals 1) is no larger; within a factor ``k`` of it."""
+    if eta <= 0.0:
+        return 0.0
+    if u <= 0.0 or k == 1:
+        return eta
+    j = np.arange(k)
+    return float(np.exp(np.max((np.log(k) + np.log(eta) + j * np.log(u)) / (j + 1))))
+
+
+def _cluster_radius(schur, members, lam, eta, accept=None):
     """Error radius of each member of a cluster of eigenvalues (None when the
     cluster cannot be isolated from the rest of the spectrum).
 
@@ -387,6 +451,13 @@ def _cluster_radius(schur, members, lam, eta):
     (:func:`_circle_clear`) and no eigenvalue of ``T22`` lies inside one.  A member's radius is the distance from it to its
     circle's far side, plus the distance of the members from the Schur form's
     eigenvalues (two eigensolvers split a defective block differently).
+
+    Cheap certificate first: the whole cluster as one group with the closed-form
+    Henrici radius (:func:`_henrici_upper`), isolated by the one test at its
+    centre.  When that succeeds and ``accept(members, radii)`` says those radii
+    already decide (off the imaginary axis, clear of every other disk), they are
+    returned, larger than the circles would give but a bound all the same; the
+    circles are searched only where the cheap radii do not decide.
     """
     T, Q = schur
     n = T.shape[0]
@@ -410,10 +481,18 @@ def _cluster_radius(schur, members, lam, eta):
     nearest = np.min(np.abs(np.diag(T22)[:, None] - t[None, :])) if T22 is not None else np.inf
     if not eta1 < nearest:                     # sigma_min(cI - T22) <= that distance
         return None
+    mismatch = float(d[pick].max())
+    if accept is not None:
+        centre = t.mean()
+        R = float(np.abs(t - centre).max()) + _henrici_upper(
+            eta1, float(np.linalg.norm(np.triu(T11, 1), "fro")), k)
+        if T22 is None or _sigma_min_lower(T22, centre) > eta1 + R:
+            cheap = np.abs(lam[members] - centre) + R + mismatch
+            if accept(members, cheap):
+                return cheap
     # groups: single linkage of the diagonal closer than eta1 (inseparable); a
     # large cluster is one group (the search below costs about k^5)
-    _, group = scipy.sparse.csgraph.connected_components(
-        scipy.sparse.csr_matrix(np.abs(t[:, None] - t[None, :]) <= eta1), directed=False)
+    group = _components(np.abs(t[:, None] - t[None, :]) <= eta1)
     if k > MAX_GROUPED:
         group[:] = 0
     cache = {}
@@ -451,12 +530,11 @@ def _cluster_radius(schur, members, lam, eta):
                 return None
     # each member of lam: the circle of the Schur eigenvalue nearest it
     near = np.argmin(np.abs(lam[members][:, None] - t[None, :]), axis=1)
-    mismatch = float(d[pick].max())
     return np.array([abs(lam[i] - disks[group[j]][0]) + disks[group[j]][1] + mismatch
                      for i, j in zip(members, near)])
 
 
-def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
+def _radii(schur_of, lam, kappa, first_order, eta) -> np.ndarray:
     """Error radius of each eigenvalue: the bound of the cluster it belongs to.
 
     Clusters start as single eigenvalues with the first-order bound
@@ -477,14 +555,23 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
     # eigenvalues inside each other's disks (repeated poles) start as one cluster
     with np.errstate(invalid="ignore"):
         mutual = dist <= np.minimum(radius[:, None], radius[None, :])
-    _, label = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(mutual),
-                                                         directed=False)
+    label = _components(mutual)
     schur = None
+
+    def decided(members, r):
+        """Whether radii r of the members keep their disks off the imaginary axis
+        and clear of every other eigenvalue's present disk."""
+        others = np.ones(n, dtype=bool)
+        others[members] = False
+        with np.errstate(invalid="ignore"):
+            return bool(np.all(np.abs(lam[members].real) > r)
+                        and np.all(dist[np.ix_(members, np.flatnonzero(others))]
+                                   > r[:, None] + radius[None, others]))
     for c in np.flatnonzero(np.bincount(label) > 1):
         members = np.flatnonzero(label == c)
         if schur is None:
-            schur = scipy.linalg.schur(Ab, output="complex")
-        r = _cluster_radius(schur, members, lam, eta)
+            schur = schur_of()
+        r = _cluster_radius(schur, members, lam, eta, decided)
         radius[members] = np.inf if r is None else r
     while True:
         with np.errstate(invalid="ignore"):
@@ -505,8 +592,8 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
             label[label == label[j]] = label[i]
         members = np.flatnonzero(label == label[i])
         if schur is None:
-            schur = scipy.linalg.schur(Ab, output="complex")
-        r = _cluster_radius(schur, members, lam, eta)
+            schur = schur_of()
+        r = _cluster_radius(schur, members, lam, eta, decided)
         radius[members] = np.inf if r is None else r
     for i in np.flatnonzero(lam.imag != 0.0):             # conjugates: one radius
         j = int(np.argmin(np.abs(lam - lam[i].conjugate())))
@@ -522,8 +609,7 @@ def _kinds(lam, radius) -> np.ndarray:
     ``"origin"`` for an eigenvalue whose own disk holds 0."""
     n = lam.size
     touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
-    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
-                                                        directed=False)
+    comp = _components(touch)
     kind = np.full(n, "stable", dtype="<U8")
     at_origin = np.abs(lam) <= radius
     for c in np.unique(comp):
@@ -536,7 +622,7 @@ def _kinds(lam, radius) -> np.ndarray:
     return kind
 
 
-def _neutral_only_at_zero_mean(Ab, lam, radius, kind, first_order) -> np.ndarray:
+def _neutral_only_at_zero_mean(schur_of, lam, radius, kind, first_order) -> np.ndarray:
     """An undecided group of several eigenvalues is neutral only where their mean is 0.
 
     A disk that holds 0 cannot tell a Jordan block at the origin from one at
@@ -550,8 +636,7 @@ def _neutral_only_at_zero_mean(Ab, lam, radius, kind, first_order) -> np.ndarray
     """
     n = lam.size
     touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
-    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
-                                                        directed=False)
+    comp = _components(touch)
     schur = None
     for c in np.unique(comp):
         members = np.flatnonzero(comp == c)
@@ -560,7 +645,7 @@ def _neutral_only_at_zero_mean(Ab, lam, radius, kind, first_order) -> np.ndarray
         s = 1.0
         if members.size < n:
             if schur is None:
-                schur = scipy.linalg.schur(Ab, output="complex")
+                schur = schur_of()
             T, Q = schur
             d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
             select = np.zeros(n, dtype=np.int32)
@@ -609,10 +694,18 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
         raise FlixpyError("the state matrix holds NaN or infinite entries")
     Ab, T = balance(A)
     norm = float(np.linalg.norm(Ab, "fro"))
-    lam, yl, xr, kappa = _eig(Ab)
-    radius, label = _radii(Ab, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
+    lam, yl, xr, kappa, real_schur = _eig(Ab)
+    complex_schur = []
+
+    def schur_of():
+        """The complex Schur form of ``Ab``, converted once, when a cluster needs it."""
+        if not complex_schur:
+            complex_schur.append(_complex_schur(*real_schur))
+        return complex_schur[0]
+
+    radius, label = _radii(schur_of, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
     kind = _kinds(lam, radius)
-    kind = _neutral_only_at_zero_mean(Ab, lam, radius, kind, TOL_FACTOR * _EPS * norm)
+    kind = _neutral_only_at_zero_mean(schur_of, lam, radius, kind, TOL_FACTOR * _EPS * norm)
     if n > MAX_GROUPED and np.all(label == label[0]):
         # no cluster could be isolated: the bound is Henrici's for the whole
         # matrix, loose enough to hold 0 for all; undecided, never neutral
