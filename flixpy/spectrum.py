@@ -73,6 +73,12 @@ TOL_FACTOR = 10.0
 #: Schur form (LAPACK's own error bounds take ``eps |A|``); the cluster bounds
 #: hold for any perturbation of that size.
 BACKWARD_ERROR = 2.0
+#: Largest condition number of a cluster's unit eigenvectors for the first-order
+#: cluster bound from them (:func:`_semisimple_radius`).
+SEMISIMPLE_CONDITION = 1e3
+#: That bound is taken only where it is below this fraction of the distance from
+#: the cluster to the rest of the spectrum.
+SEMISIMPLE_SEPARATION = 1e-3
 #: A cluster of more eigenvalues than this is bounded as one group.
 MAX_GROUPED = 12
 
@@ -223,24 +229,13 @@ class Spectrum:
 
 
 def _eig(Ab):
-    """Eigenvalues, left and right eigenvectors, condition numbers and the real
-    Schur form ``(T, Z)`` of ``Ab``, from one Hessenberg QR: the Schur form
-    (LAPACK ``dgees``), then the eigenvectors of ``T`` (``dgeev`` on the
-    quasi-triangular ``T``, which converges at once) carried back by ``Z``
-    (``Ab = Z T Z^T``: ``x = Z x_T``, ``y = Z y_T``).  The eigenvalues are those
-    ``dgeev`` computes for ``Ab`` to rounding (the same ``dgehrd`` and ``dhseqr``);
-    this costs about what one ``dgeev`` with vectors does, and the complex Schur
-    form that clusters need follows without a second QR (:func:`_complex_schur`).
-    """
-    T, Z = scipy.linalg.schur(Ab, output="real")
-    lam, yl, xr = scipy.linalg.eig(T, left=True, right=True)
-    xr, yl = Z @ xr, Z @ yl
+    lam, yl, xr = scipy.linalg.eig(Ab, left=True, right=True)
     nx = np.linalg.norm(xr, axis=0)
     ny = np.linalg.norm(yl, axis=0)
     yx = np.abs(np.sum(yl.conj() * xr, axis=0))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         kappa = np.where(yx > 0, nx * ny / yx, np.inf)
-    return lam, yl, xr, kappa, (T, Z)
+    return lam, yl, xr, kappa
 
 
 def _components(adjacent: np.ndarray) -> np.ndarray:
@@ -261,28 +256,33 @@ def _components(adjacent: np.ndarray) -> np.ndarray:
     return np.unique(label, return_inverse=True)[1].reshape(n)
 
 
-def _complex_schur(T: np.ndarray, Z: np.ndarray):
-    """Complex Schur form ``(Tc, Q)``, ``Ab = Q Tc Q^H``, from the real one ``Ab = Z T Z^T``.
+def _complex_schur(Ab: np.ndarray) -> np.ndarray:
+    """Complex Schur form ``Tc`` of the real ``Ab`` (``Ab = Q Tc Q^H``, ``Q`` not
+    formed: no caller needs it), from the real one ``Ab = Z T Z^T`` (LAPACK ``dgees``).
 
-    Each 2 x 2
-    blocks ``[[a, b], [c, d]]`` rotated by the unitary ``[[v0, -v1*], [v1, v0*]]``
-    whose first column ``v`` is the block's eigenvector ``(mu - d, c) / |.|``
-    (``scipy.linalg.rsf2csf``, all blocks at once: they are disjoint).  About four
-    times cheaper than ``zgees`` on ``Ab``; the rotation adds rounding of order ``eps |Ab|``,
-    as the Schur decomposition itself does.
+    Each 2 x 2 block ``[[a, b], [c, d]]`` of ``T`` is rotated by the unitary
+    ``G = [[v0, -v1*], [v1, v0*]]`` whose first column ``v`` is the block's
+    eigenvector ``(mu - d, c) / |.|``, ``Tc = G^H T G`` (``scipy.linalg.rsf2csf``,
+    all blocks at once: they are disjoint, so each rotation touches two rows and
+    two columns).  Far cheaper than ``zgees`` on ``Ab``; the rotations add
+    rounding of order ``eps |Ab|``, as the Schur decomposition itself does.
     """
-    n = T.shape[0]
+    T = scipy.linalg.schur(Ab, output="real")[0]
+    Tc = T.astype(complex)
     i = np.flatnonzero(np.diag(T, -1) != 0.0)
-    G = np.eye(n, dtype=complex)
     if i.size:
         a, b, c, d = T[i, i], T[i, i + 1], T[i + 1, i], T[i + 1, i + 1]
         mu = 0.5 * (a + d) + np.sqrt(complex(0.0) + (0.5 * (a - d)) ** 2 + b * c)
         v0, v1 = mu - d, c + 0j
         r = np.hypot(np.abs(v0), np.abs(v1))
         v0, v1 = v0 / r, v1 / r
-        G[i, i], G[i + 1, i], G[i, i + 1], G[i + 1, i + 1] = v0, v1, -v1.conj(), v0.conj()
-    Tc = np.triu(G.conj().T @ T @ G)
-    return Tc, Z @ G
+        top, bottom = Tc[i, :], Tc[i + 1, :]                       # G^H from the left
+        Tc[i, :] = v0.conj()[:, None] * top + v1.conj()[:, None] * bottom
+        Tc[i + 1, :] = -v1[:, None] * top + v0[:, None] * bottom
+        left, right = Tc[:, i], Tc[:, i + 1]                       # G from the right
+        Tc[:, i] = left * v0[None, :] + right * v1[None, :]
+        Tc[:, i + 1] = -left * v1.conj()[None, :] + right * v0.conj()[None, :]
+    return np.triu(Tc)
 
 
 def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -393,10 +393,12 @@ def _group_disk(N: np.ndarray, inside: np.ndarray, eta: float):
 def _sigma_min_lower(T22: np.ndarray, z: complex) -> float:
     """A lower bound of ``sigma_min(zI - T22)``, T22 upper triangular:
     ``1 / |(zI - T22)^-1|_F``."""
-    inv, info = ztrtri(z * np.eye(T22.shape[0]) - T22, lower=0)
+    M = -T22                                   # upper triangular: ztrtri leaves the
+    M.flat[::M.shape[0] + 1] += z              # zero lower part as it is
+    inv, info = ztrtri(M, lower=0, overwrite_c=1)
     if info != 0:
         return 0.0
-    return float(1.0 / np.linalg.norm(np.triu(inv), "fro"))
+    return float(1.0 / np.linalg.norm(inv, "fro"))
 
 
 def _circle_clear(T22: np.ndarray, c: complex, R: float, eta: float) -> bool:
@@ -426,6 +428,40 @@ def _henrici_upper(eta: float, u: float, k: int) -> float:
         return eta
     j = np.arange(k)
     return float(np.exp(np.max((np.log(k) + np.log(eta) + j * np.log(u)) / (j + 1))))
+
+
+def _semisimple_radius(xr, yl, members, first_order) -> float | None:
+    """First-order radius of a cluster with independent eigenvectors, from them
+    alone (no Schur form), or None when they are not independent.
+
+    ``W = [X_c, X_rest]`` (right eigenvectors) diagonalizes ``Ab``; the rows of
+    ``W^-1`` for the cluster are ``G Y_c^H``, ``G = (Y_c^H X_c)^-1``, so to first
+    order the cluster's eigenvalues under ``E`` are those of ``L_c + G Y_c^H E X_c``
+    (``L_c`` diagonal) and lie, by Bauer-Fike, within
+    ``kappa_c |E|``, ``kappa_c = |X_c|_2 |G Y_c^H|_2``, of the computed ones: the
+    same first-order claim as ``kappa_i first_order`` of a simple eigenvalue (for
+    k = 1 it is exactly that).  Taken only where the unit eigenvectors are
+    independent (condition <= :data:`SEMISIMPLE_CONDITION`; a defective cluster's
+    are nearly parallel) and, by the caller, only where the radius is far below
+    the distance to the rest of the spectrum (the neglected second order).
+    """
+    k = members.size
+    W = np.concatenate([xr[:, members], yl[:, members]], axis=1)
+    C = W.conj().T @ W                         # all the k x k products at once
+    XX, YY, YX = C[:k, :k], C[k:, k:], C[k:, :k]
+    dx = np.sqrt(np.diag(XX).real)
+    gram = np.linalg.eigvalsh(XX / np.outer(dx, dx))     # of the unit eigenvectors
+    if not gram[0] * SEMISIMPLE_CONDITION ** 2 >= gram[-1]:
+        return None
+    try:
+        G = np.linalg.inv(YX)
+    except np.linalg.LinAlgError:
+        return None
+    with np.errstate(invalid="ignore", over="ignore"):
+        # |X_c|_2 |G Y_c^H|_2 from the largest eigenvalues of X^H X and G Y^H Y G^H
+        kappa_c = float(np.sqrt(np.linalg.eigvalsh(XX)[-1]
+                                * np.linalg.eigvalsh(G @ YY @ G.conj().T)[-1]))
+    return kappa_c * first_order if np.isfinite(kappa_c) else None
 
 
 def _cluster_radius(schur, members, lam, eta, accept=None):
@@ -459,7 +495,7 @@ def _cluster_radius(schur, members, lam, eta, accept=None):
     returned, larger than the circles would give but a bound all the same; the
     circles are searched only where the cheap radii do not decide.
     """
-    T, Q = schur
+    T = schur
     n = T.shape[0]
     k = len(members)
     d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
@@ -470,7 +506,7 @@ def _cluster_radius(schur, members, lam, eta, accept=None):
         select = np.zeros(n, dtype=np.int32)
         select[pick] = 1
         lwork, _ = ztrsen_lwork(select, T, job="E")
-        Ts, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+        Ts, _, _, m, s, _, info = ztrsen(select, T, T, job="E", wantq=0,
                                          lwork=max(int(lwork.real), 1))
         if info != 0 or m != k or not s > 0.0:
             return None
@@ -534,7 +570,7 @@ def _cluster_radius(schur, members, lam, eta, accept=None):
                      for i, j in zip(members, near)])
 
 
-def _radii(schur_of, lam, kappa, first_order, eta) -> np.ndarray:
+def _radii(schur_of, lam, xr, yl, kappa, first_order, eta) -> np.ndarray:
     """Error radius of each eigenvalue: the bound of the cluster it belongs to.
 
     Clusters start as single eigenvalues with the first-order bound
@@ -556,7 +592,6 @@ def _radii(schur_of, lam, kappa, first_order, eta) -> np.ndarray:
     with np.errstate(invalid="ignore"):
         mutual = dist <= np.minimum(radius[:, None], radius[None, :])
     label = _components(mutual)
-    schur = None
 
     def decided(members, r):
         """Whether radii r of the members keep their disks off the imaginary axis
@@ -567,12 +602,24 @@ def _radii(schur_of, lam, kappa, first_order, eta) -> np.ndarray:
             return bool(np.all(np.abs(lam[members].real) > r)
                         and np.all(dist[np.ix_(members, np.flatnonzero(others))]
                                    > r[:, None] + radius[None, others]))
+
+    def bound(members):
+        """Radii of a cluster: the first-order bound from its eigenvectors where
+        that decides (:func:`_semisimple_radius`), else :func:`_cluster_radius`."""
+        r = _semisimple_radius(xr, yl, members, first_order)
+        if r is not None:
+            others = np.ones(n, dtype=bool)
+            others[members] = False
+            r = np.full(members.size, r)
+            if (not others.any() or r[0] <= SEMISIMPLE_SEPARATION
+                    * dist[np.ix_(members, np.flatnonzero(others))].min()) and decided(members, r):
+                return r
+        r = _cluster_radius(schur_of(), members, lam, eta, decided)
+        return np.inf if r is None else r
+
     for c in np.flatnonzero(np.bincount(label) > 1):
         members = np.flatnonzero(label == c)
-        if schur is None:
-            schur = schur_of()
-        r = _cluster_radius(schur, members, lam, eta, decided)
-        radius[members] = np.inf if r is None else r
+        radius[members] = bound(members)
     while True:
         with np.errstate(invalid="ignore"):
             gap = dist - (radius[:, None] + radius[None, :])
@@ -591,13 +638,13 @@ def _radii(schur_of, lam, kappa, first_order, eta) -> np.ndarray:
         else:
             label[label == label[j]] = label[i]
         members = np.flatnonzero(label == label[i])
-        if schur is None:
-            schur = schur_of()
-        r = _cluster_radius(schur, members, lam, eta, decided)
-        radius[members] = np.inf if r is None else r
-    for i in np.flatnonzero(lam.imag != 0.0):             # conjugates: one radius
-        j = int(np.argmin(np.abs(lam - lam[i].conjugate())))
-        radius[i] = radius[j] = max(radius[i], radius[j])
+        radius[members] = bound(members)
+    cplx = np.flatnonzero(lam.imag != 0.0)               # conjugates: one radius
+    if cplx.size:
+        mirror = np.argmin(np.abs(lam[None, :] - lam[cplx].conjugate()[:, None]), axis=1)
+        pair = np.maximum(radius[cplx], radius[mirror])
+        np.maximum.at(radius, cplx, pair)
+        np.maximum.at(radius, mirror, pair)
     return radius, label
 
 
@@ -607,17 +654,13 @@ def _kinds(lam, radius) -> np.ndarray:
     imaginary axis (a connected union off the axis lies in one half-plane and
     holds as many eigenvalues of ``A`` as computed ones), else ``"axis"``, and
     ``"origin"`` for an eigenvalue whose own disk holds 0."""
-    n = lam.size
     touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
     comp = _components(touch)
-    kind = np.full(n, "stable", dtype="<U8")
+    reaches = np.bincount(comp, weights=np.abs(lam.real) <= radius) > 0      # per union
+    _, first = np.unique(comp, return_index=True)
+    kind = np.where(reaches[comp], "axis",
+                    np.where(lam[first].real[comp] > 0.0, "unstable", "stable")).astype("<U8")
     at_origin = np.abs(lam) <= radius
-    for c in np.unique(comp):
-        m = comp == c
-        if np.any(np.abs(lam[m].real) <= radius[m]):
-            kind[m] = "axis"
-        elif lam[m][0].real > 0.0:
-            kind[m] = "unstable"
     kind[at_origin] = "origin"
     return kind
 
@@ -638,20 +681,20 @@ def _neutral_only_at_zero_mean(schur_of, lam, radius, kind, first_order) -> np.n
     touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
     comp = _components(touch)
     schur = None
-    for c in np.unique(comp):
+    size = np.bincount(comp)
+    has_origin = np.bincount(comp, weights=kind == "origin") > 0
+    for c in np.flatnonzero((size >= 2) & has_origin):
         members = np.flatnonzero(comp == c)
-        if members.size < 2 or not np.any(kind[members] == "origin"):
-            continue
         s = 1.0
         if members.size < n:
             if schur is None:
                 schur = schur_of()
-            T, Q = schur
+            T = schur
             d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
             select = np.zeros(n, dtype=np.int32)
             select[np.argsort(d, kind="stable")[:members.size]] = 1
             lwork, _ = ztrsen_lwork(select, T, job="E")
-            _, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+            _, _, _, m, s, _, info = ztrsen(select, T, T, job="E", wantq=0,
                                             lwork=max(int(lwork.real), 1))
             if info != 0 or m != members.size:
                 s = 0.0
@@ -694,16 +737,16 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
         raise FlixpyError("the state matrix holds NaN or infinite entries")
     Ab, T = balance(A)
     norm = float(np.linalg.norm(Ab, "fro"))
-    lam, yl, xr, kappa, real_schur = _eig(Ab)
+    lam, yl, xr, kappa = _eig(Ab)
     complex_schur = []
 
     def schur_of():
-        """The complex Schur form of ``Ab``, converted once, when a cluster needs it."""
+        """The complex Schur form of ``Ab``, computed once, when a cluster needs it."""
         if not complex_schur:
-            complex_schur.append(_complex_schur(*real_schur))
+            complex_schur.append(_complex_schur(Ab))
         return complex_schur[0]
 
-    radius, label = _radii(schur_of, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
+    radius, label = _radii(schur_of, lam, xr, yl, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
     kind = _kinds(lam, radius)
     kind = _neutral_only_at_zero_mean(schur_of, lam, radius, kind, TOL_FACTOR * _EPS * norm)
     if n > MAX_GROUPED and np.all(label == label[0]):
