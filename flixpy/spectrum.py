@@ -79,6 +79,10 @@ SEMISIMPLE_CONDITION = 1e3
 #: That bound is taken only where it is below this fraction of the distance from
 #: the cluster to the rest of the spectrum.
 SEMISIMPLE_SEPARATION = 1e-3
+#: Matrices of fewer states than this are decomposed with one BLAS thread: on
+#: 91 states a second thread only costs (synchronisation; a complex Schur form
+#: took 1.5 s instead of 10 ms with 2 threads on a loaded 2-core machine).
+ONE_THREAD_BELOW = 400
 #: A cluster of more eigenvalues than this is bounded as one group.
 MAX_GROUPED = 12
 
@@ -728,6 +732,25 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise FlixpyError(f"the state matrix must be square, got shape {A.shape}")
+    if A.shape[0] >= ONE_THREAD_BELOW:
+        return _spectrum(A, vectors)
+    with _one_blas_thread():
+        return _spectrum(A, vectors)
+
+
+_CONTROLLER = []
+
+
+def _one_blas_thread():
+    """Context limiting the BLAS/LAPACK libraries to one thread (threadpoolctl),
+    the controller made once (the libraries it sees are loaded by then)."""
+    if not _CONTROLLER:
+        import threadpoolctl
+        _CONTROLLER.append(threadpoolctl.ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+
+
+def _spectrum(A: np.ndarray, vectors: bool) -> Spectrum:
     n = A.shape[0]
     if n == 0:
         z = np.zeros(0)
