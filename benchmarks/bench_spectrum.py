@@ -10,11 +10,12 @@ pre-generated file is used); for each loop 1..3 of "Open-Loop System at T=82 sec
 ``L = loop_transfer(ol, loop)``, the matrices ``L.A`` and ``L.A - L.B @ L.C``
 (91 states; six identical engines and actuators give clusters of repeated
 eigenvalues).  Under ``threadpoolctl.threadpool_limits(1)`` (one BLAS thread),
-interleaved call by call, each timed ``--repeat`` times: the minimum (least
-disturbed by a loaded machine) and the median of ``spectrum(M, vectors=False)``
-and of ``scipy.linalg.eig(balanced M, left=True, right=True)``, in ms, and the
-ratio of the minima.  Prints the load average before and after, and PASS/FAIL for
-the target spectrum <= 2x eig on every matrix.
+interleaved call by call, each timed ``--repeat`` times, ``spectrum(M,
+vectors=False)`` and ``scipy.linalg.eig(balanced M, left=True, right=True)``: the
+median CPU time of the process (``time.process_time``; with one thread the work
+itself, little disturbed by other processes on a shared machine) and the minimum
+wall time, in ms, and the ratios.  Prints the load average before and after, and
+PASS/FAIL for the target spectrum <= 2x eig (CPU medians) on every matrix.
 """
 
 from __future__ import annotations
@@ -70,27 +71,28 @@ def main(argv=None) -> int:
 
     mats = t82_loop_matrices()
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{'matrix':<18} {'n':>3} {'spectrum ms':>16} {'eig ms':>16} {'ratio':>6}")
-    print(f"{'':<18} {'':>3} {'min':>7} {'median':>8} {'min':>7} {'median':>8}")
+    print(f"{'matrix':<18} {'n':>3} {'spectrum ms':>15} {'eig ms':>15} {'ratio':>11}")
+    print(f"{'':<18} {'':>3} {'cpu':>7} {'wall':>7} {'cpu':>7} {'wall':>7} {'cpu':>5} {'wall':>5}")
     ok = True
     with threadpool_limits(1):
         for name, M in mats:
             Ab, _ = balance(M)
             spectrum(M, vectors=False)                   # warm caches
-            ts, te = [], []
+            ts, te = ([], []), ([], [])
             for _ in range(args.repeat):
-                t = time.perf_counter()
-                spectrum(M, vectors=False)
-                ts.append(time.perf_counter() - t)
-                t = time.perf_counter()
-                scipy.linalg.eig(Ab, left=True, right=True)
-                te.append(time.perf_counter() - t)
-            ratio = min(ts) / min(te)
-            ok &= ratio <= TARGET
-            print(f"{name:<18} {M.shape[0]:>3} {1e3 * min(ts):7.2f} {1e3 * statistics.median(ts):8.2f}"
-                  f" {1e3 * min(te):7.2f} {1e3 * statistics.median(te):8.2f} {ratio:6.2f}")
+                for f, out in ((lambda: spectrum(M, vectors=False), ts),
+                               (lambda: scipy.linalg.eig(Ab, left=True, right=True), te)):
+                    c, w = time.process_time(), time.perf_counter()
+                    f()
+                    out[0].append(time.process_time() - c)
+                    out[1].append(time.perf_counter() - w)
+            cs, ws = statistics.median(ts[0]), min(ts[1])
+            ce, we = statistics.median(te[0]), min(te[1])
+            ok &= cs / ce <= TARGET
+            print(f"{name:<18} {M.shape[0]:>3} {1e3 * cs:7.2f} {1e3 * ws:7.2f} {1e3 * ce:7.2f} "
+                  f"{1e3 * we:7.2f} {cs / ce:5.2f} {ws / we:5.2f}")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{'PASS' if ok else 'FAIL'}: spectrum <= {TARGET:g}x eig (with vectors) on every matrix")
+    print(f"{'PASS' if ok else 'FAIL'}: spectrum <= {TARGET:g}x eig (with vectors, CPU time) on every matrix")
     return 0
 
 

@@ -600,23 +600,22 @@ def _radii(schur_of, lam, xr, yl, kappa, first_order, eta) -> np.ndarray:
     def decided(members, r):
         """Whether radii r of the members keep their disks off the imaginary axis
         and clear of every other eigenvalue's present disk."""
-        others = np.ones(n, dtype=bool)
-        others[members] = False
+        if not np.all(np.abs(lam[members].real) > r):
+            return False
+        d = dist[members]
+        d[:, members] = np.inf                 # the members' own disks
         with np.errstate(invalid="ignore"):
-            return bool(np.all(np.abs(lam[members].real) > r)
-                        and np.all(dist[np.ix_(members, np.flatnonzero(others))]
-                                   > r[:, None] + radius[None, others]))
+            return bool(np.all(d > r[:, None] + radius[None, :]))
 
     def bound(members):
         """Radii of a cluster: the first-order bound from its eigenvectors where
         that decides (:func:`_semisimple_radius`), else :func:`_cluster_radius`."""
         r = _semisimple_radius(xr, yl, members, first_order)
         if r is not None:
-            others = np.ones(n, dtype=bool)
-            others[members] = False
+            d = dist[members]
+            d[:, members] = np.inf
             r = np.full(members.size, r)
-            if (not others.any() or r[0] <= SEMISIMPLE_SEPARATION
-                    * dist[np.ix_(members, np.flatnonzero(others))].min()) and decided(members, r):
+            if r[0] <= SEMISIMPLE_SEPARATION * d.min() and decided(members, r):
                 return r
         r = _cluster_radius(schur_of(), members, lam, eta, decided)
         return np.inf if r is None else r
@@ -652,14 +651,17 @@ def _radii(schur_of, lam, xr, yl, kappa, first_order, eta) -> np.ndarray:
     return radius, label
 
 
-def _kinds(lam, radius) -> np.ndarray:
+def _unions(lam, radius) -> np.ndarray:
+    """Label of the connected union of disks ``|z - l_i| <= r_i`` holding each eigenvalue."""
+    return _components(np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :])
+
+
+def _kinds(lam, radius, comp) -> np.ndarray:
     """Kind of each eigenvalue, decided per connected union of error disks
     ``|z - l_i| <= r_i``: the side it lies on when no disk of it reaches the
     imaginary axis (a connected union off the axis lies in one half-plane and
     holds as many eigenvalues of ``A`` as computed ones), else ``"axis"``, and
     ``"origin"`` for an eigenvalue whose own disk holds 0."""
-    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
-    comp = _components(touch)
     reaches = np.bincount(comp, weights=np.abs(lam.real) <= radius) > 0      # per union
     _, first = np.unique(comp, return_index=True)
     kind = np.where(reaches[comp], "axis",
@@ -669,7 +671,7 @@ def _kinds(lam, radius) -> np.ndarray:
     return kind
 
 
-def _neutral_only_at_zero_mean(schur_of, lam, radius, kind, first_order) -> np.ndarray:
+def _neutral_only_at_zero_mean(schur_of, lam, comp, kind, first_order) -> np.ndarray:
     """An undecided group of several eigenvalues is neutral only where their mean is 0.
 
     A disk that holds 0 cannot tell a Jordan block at the origin from one at
@@ -682,8 +684,6 @@ def _neutral_only_at_zero_mean(schur_of, lam, radius, kind, first_order) -> np.n
     (undecided, verdict marginal), never neutral.
     """
     n = lam.size
-    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
-    comp = _components(touch)
     schur = None
     size = np.bincount(comp)
     has_origin = np.bincount(comp, weights=kind == "origin") > 0
@@ -770,8 +770,9 @@ def _spectrum(A: np.ndarray, vectors: bool) -> Spectrum:
         return complex_schur[0]
 
     radius, label = _radii(schur_of, lam, xr, yl, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
-    kind = _kinds(lam, radius)
-    kind = _neutral_only_at_zero_mean(schur_of, lam, radius, kind, TOL_FACTOR * _EPS * norm)
+    comp = _unions(lam, radius)
+    kind = _kinds(lam, radius, comp)
+    kind = _neutral_only_at_zero_mean(schur_of, lam, comp, kind, TOL_FACTOR * _EPS * norm)
     if n > MAX_GROUPED and np.all(label == label[0]):
         # no cluster could be isolated: the bound is Henrici's for the whole
         # matrix, loose enough to hold 0 for all; undecided, never neutral
