@@ -25,7 +25,7 @@ Algorithm
    ``kappa_i``; the rigid-body double integrator; repeated poles of identical
    engines), merged closest pair first.  A cluster gets its own bound, valid
    for every perturbation ``|E|_F <= eta = BACKWARD_ERROR eps |Ab|_F``: the
-   complex Schur form is reordered to ``[[T11, T12], [0, T22]]`` with the
+   complex Schur form (``dgees``, its 2 x 2 blocks rotated) is reordered to ``[[T11, T12], [0, T22]]`` with the
    cluster in ``T11``; the block Bauer-Fike step ``X = [[I, R], [0, I]]``
    (``R`` from ``ztrsen``'s condition ``s``) turns ``E`` into ``F`` on
    ``diag(T11, T22)``, ``|F| <= kappa(X) eta``; inside ``T11`` circles on
@@ -35,12 +35,23 @@ Algorithm
    them.  A cluster that cannot be isolated merges with the next.  For a
    Jordan block of size k and scale ``s`` the radius is about
    ``(eta s^(k-1))^(1/k)``, the distance its eigenvalue really moves.
+   Cheaper certificates are tried first and kept where they already decide
+   (the disks off the imaginary axis and clear of every other disk): a
+   cluster whose unit eigenvectors are independent (repeated but not
+   defective, as identical engines give) gets the first-order cluster bound
+   ``kappa_c first_order`` from its eigenvectors alone, no Schur form
+   (:func:`_semisimple_radius`); otherwise the whole cluster as one group
+   with a closed-form Henrici radius (:func:`_henrici_upper`) before any
+   circle is searched.  Those radii may be larger than the circles'.
 5. Classes, decided per connected union of disks ``|z - l_i| <= r_i`` (such
    a union off the imaginary axis lies in one half-plane and holds as many
    eigenvalues of ``A`` as computed ones): ``"unstable"`` or ``"stable"`` by
    its side when no disk of it reaches the imaginary axis; otherwise
    ``"axis"`` (undecided: on or too near the axis to tell), and ``"origin"``
    for an eigenvalue whose own disk holds 0.
+
+Matrices of fewer than :data:`ONE_THREAD_BELOW` states are decomposed with
+one BLAS thread (threadpoolctl).
 
 Verdict: *unstable* when any eigenvalue is unstable, *marginal* when none is
 but one lies on the imaginary axis away from the origin (an undamped
