@@ -25,7 +25,8 @@ Algorithm
    ``kappa_i``; the rigid-body double integrator; repeated poles of identical
    engines), merged closest pair first.  A cluster gets its own bound, valid
    for every perturbation ``|E|_F <= eta = BACKWARD_ERROR eps |Ab|_F``: the
-   complex Schur form (``dgees``, its 2 x 2 blocks rotated) is reordered to ``[[T11, T12], [0, T22]]`` with the
+   complex Schur form (``dgees``, its 2 x 2 blocks rotated) is reordered to
+   ``[[T11, T12], [0, T22]]`` with the
    cluster in ``T11``; the block Bauer-Fike step ``X = [[I, R], [0, I]]``
    (``R`` from ``ztrsen``'s condition ``s``) turns ``E`` into ``F`` on
    ``diag(T11, T22)``, ``|F| <= kappa(X) eta``; inside ``T11`` circles on
@@ -591,7 +592,10 @@ def _radii(schur_of, lam, xr, yl, kappa, first_order, eta) -> np.ndarray:
     Clusters start as single eigenvalues with the first-order bound
     ``kappa_i first_order`` (eigenvalues inside each other's disks start as
     one cluster).  While two clusters' disks overlap, the closest such pair
-    is merged and the merged cluster gets :func:`_cluster_radius`; a cluster
+    is merged.  A cluster gets the first-order bound from its eigenvectors
+    (:func:`_semisimple_radius`) where that decides, else :func:`_cluster_radius`
+    (``schur_of()`` gives the complex Schur form, computed at the first need;
+    ``xr``, ``yl`` are the right and left eigenvectors); a cluster
     that cannot be isolated (``inf``) merges on (one of more than
     :data:`MAX_GROUPED` takes in as many eigenvalues again, nearest first).
     The whole spectrum as one cluster always has a finite bound, so this ends
@@ -780,7 +784,8 @@ def _spectrum(A: np.ndarray, vectors: bool) -> Spectrum:
             complex_schur.append(_complex_schur(Ab))
         return complex_schur[0]
 
-    radius, label = _radii(schur_of, lam, xr, yl, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
+    radius, label = _radii(schur_of, lam, xr, yl, kappa, TOL_FACTOR * _EPS * norm,
+                           BACKWARD_ERROR * _EPS * norm)
     comp = _unions(lam, radius)
     kind = _kinds(lam, radius, comp)
     kind = _neutral_only_at_zero_mean(schur_of, lam, comp, kind, TOL_FACTOR * _EPS * norm)
