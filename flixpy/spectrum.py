@@ -67,7 +67,9 @@ from the state labels, weighted by participation factors.
 
 from __future__ import annotations
 
+import contextlib
 import re
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -753,16 +755,30 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
         return _spectrum(A, vectors)
 
 
-_CONTROLLER = []
+_BLAS = {"controller": None, "depth": 0, "limiter": None, "lock": threading.Lock()}
 
 
+@contextlib.contextmanager
 def _one_blas_thread():
-    """Context limiting the BLAS/LAPACK libraries to one thread (threadpoolctl),
-    the controller made once (the libraries it sees are loaded by then)."""
-    if not _CONTROLLER:
-        import threadpoolctl
-        _CONTROLLER.append(threadpoolctl.ThreadpoolController())
-    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+    """Limit the BLAS/LAPACK libraries to one thread (threadpoolctl) while inside.
+
+    The limit is process-wide: the first of concurrent callers (threads) sets
+    it, the last restores the original; the controller is made at the first
+    call (the libraries it sees are loaded by then)."""
+    with _BLAS["lock"]:
+        if _BLAS["controller"] is None:
+            import threadpoolctl
+            _BLAS["controller"] = threadpoolctl.ThreadpoolController()
+        if _BLAS["depth"] == 0:
+            _BLAS["limiter"] = _BLAS["controller"].limit(limits=1, user_api="blas")
+        _BLAS["depth"] += 1
+    try:
+        yield
+    finally:
+        with _BLAS["lock"]:
+            _BLAS["depth"] -= 1
+            if _BLAS["depth"] == 0:
+                _BLAS["limiter"].restore_original_limits()
 
 
 def _spectrum(A: np.ndarray, vectors: bool) -> Spectrum:
