@@ -25,7 +25,8 @@ Algorithm
    ``kappa_i``; the rigid-body double integrator; repeated poles of identical
    engines), merged closest pair first.  A cluster gets its own bound, valid
    for every perturbation ``|E|_F <= eta = BACKWARD_ERROR eps |Ab|_F``: the
-   complex Schur form is reordered to ``[[T11, T12], [0, T22]]`` with the
+   complex Schur form (``dgees``, its 2 x 2 blocks rotated) is reordered to
+   ``[[T11, T12], [0, T22]]`` with the
    cluster in ``T11``; the block Bauer-Fike step ``X = [[I, R], [0, I]]``
    (``R`` from ``ztrsen``'s condition ``s``) turns ``E`` into ``F`` on
    ``diag(T11, T22)``, ``|F| <= kappa(X) eta``; inside ``T11`` circles on
@@ -35,12 +36,23 @@ Algorithm
    them.  A cluster that cannot be isolated merges with the next.  For a
    Jordan block of size k and scale ``s`` the radius is about
    ``(eta s^(k-1))^(1/k)``, the distance its eigenvalue really moves.
+   Cheaper certificates are tried first and kept where they already decide
+   (the disks off the imaginary axis and clear of every other disk): a
+   cluster whose unit eigenvectors are independent (repeated but not
+   defective, as identical engines give) gets the first-order cluster bound
+   ``kappa_c first_order`` from its eigenvectors alone, no Schur form
+   (:func:`_semisimple_radius`); otherwise the whole cluster as one group
+   with a closed-form Henrici radius (:func:`_henrici_upper`) before any
+   circle is searched.  Those radii may be larger than the circles'.
 5. Classes, decided per connected union of disks ``|z - l_i| <= r_i`` (such
    a union off the imaginary axis lies in one half-plane and holds as many
    eigenvalues of ``A`` as computed ones): ``"unstable"`` or ``"stable"`` by
    its side when no disk of it reaches the imaginary axis; otherwise
    ``"axis"`` (undecided: on or too near the axis to tell), and ``"origin"``
    for an eigenvalue whose own disk holds 0.
+
+Matrices of fewer than :data:`ONE_THREAD_BELOW` states are decomposed with
+one BLAS thread (threadpoolctl).
 
 Verdict: *unstable* when any eigenvalue is unstable, *marginal* when none is
 but one lies on the imaginary axis away from the origin (an undamped
@@ -55,13 +67,13 @@ from the state labels, weighted by participation factors.
 
 from __future__ import annotations
 
+import contextlib
 import re
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.sparse
-import scipy.sparse.csgraph
 from scipy.linalg.lapack import ztrsen, ztrsen_lwork, ztrtri
 
 from .errors import FlixpyError
@@ -75,6 +87,16 @@ TOL_FACTOR = 10.0
 #: Schur form (LAPACK's own error bounds take ``eps |A|``); the cluster bounds
 #: hold for any perturbation of that size.
 BACKWARD_ERROR = 2.0
+#: Largest condition number of a cluster's unit eigenvectors for the first-order
+#: cluster bound from them (:func:`_semisimple_radius`).
+SEMISIMPLE_CONDITION = 1e3
+#: That bound is taken only where it is below this fraction of the distance from
+#: the cluster to the rest of the spectrum.
+SEMISIMPLE_SEPARATION = 1e-3
+#: Matrices of fewer states than this are decomposed with one BLAS thread: on
+#: 91 states a second thread only costs (synchronisation; a complex Schur form
+#: took 1.5 s instead of 10 ms with 2 threads on a loaded 2-core machine).
+ONE_THREAD_BELOW = 400
 #: A cluster of more eigenvalues than this is bounded as one group.
 MAX_GROUPED = 12
 
@@ -234,6 +256,53 @@ def _eig(Ab):
     return lam, yl, xr, kappa
 
 
+def _components(adjacent: np.ndarray) -> np.ndarray:
+    """Connected components of the graph of a symmetric boolean matrix, labelled
+    0, 1, ... in order of their first node (as ``scipy.sparse.csgraph``, whose
+    per-call overhead is many times the work on matrices of this size): each node
+    takes the smallest label among its neighbours, then the label of its label,
+    until nothing changes."""
+    n = adjacent.shape[0]
+    adj = adjacent | np.eye(n, dtype=bool)
+    label = np.arange(n)
+    while True:
+        new = np.where(adj, label[None, :], n).min(axis=1)
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1].reshape(n)
+
+
+def _complex_schur(Ab: np.ndarray) -> np.ndarray:
+    """Complex Schur form ``Tc`` of the real ``Ab`` (``Ab = Q Tc Q^H``, ``Q`` not
+    formed: no caller needs it), from the real one ``Ab = Z T Z^T`` (LAPACK ``dgees``).
+
+    Each 2 x 2 block ``[[a, b], [c, d]]`` of ``T`` is rotated by the unitary
+    ``G = [[v0, -v1*], [v1, v0*]]`` whose first column ``v`` is the block's
+    eigenvector ``(mu - d, c) / |.|``, ``Tc = G^H T G`` (``scipy.linalg.rsf2csf``,
+    all blocks at once: they are disjoint, so each rotation touches two rows and
+    two columns).  Far cheaper than ``zgees`` on ``Ab``; the rotations add
+    rounding of order ``eps |Ab|``, as the Schur decomposition itself does.
+    """
+    T = scipy.linalg.schur(Ab, output="real")[0]
+    Tc = T.astype(complex)
+    i = np.flatnonzero(np.diag(T, -1) != 0.0)
+    if i.size:
+        a, b, c, d = T[i, i], T[i, i + 1], T[i + 1, i], T[i + 1, i + 1]
+        mu = 0.5 * (a + d) + np.sqrt(complex(0.0) + (0.5 * (a - d)) ** 2 + b * c)
+        v0, v1 = mu - d, c + 0j
+        r = np.hypot(np.abs(v0), np.abs(v1))
+        v0, v1 = v0 / r, v1 / r
+        top, bottom = Tc[i, :], Tc[i + 1, :]                       # G^H from the left
+        Tc[i, :] = v0.conj()[:, None] * top + v1.conj()[:, None] * bottom
+        Tc[i + 1, :] = -v1[:, None] * top + v0[:, None] * bottom
+        left, right = Tc[:, i], Tc[:, i + 1]                       # G from the right
+        Tc[:, i] = left * v0[None, :] + right * v1[None, :]
+        Tc[:, i + 1] = -left * v1.conj()[None, :] + right * v0.conj()[None, :]
+    return np.triu(Tc)
+
+
 def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(T^-1 A T, T)``: the exact similarity of LAPACK dgebal (a permutation and
     powers-of-two scaling), ``scipy.linalg.matrix_balance(A, permute=True, scale=True)``.
@@ -342,10 +411,12 @@ def _group_disk(N: np.ndarray, inside: np.ndarray, eta: float):
 def _sigma_min_lower(T22: np.ndarray, z: complex) -> float:
     """A lower bound of ``sigma_min(zI - T22)``, T22 upper triangular:
     ``1 / |(zI - T22)^-1|_F``."""
-    inv, info = ztrtri(z * np.eye(T22.shape[0]) - T22, lower=0)
+    M = -T22                                   # upper triangular: ztrtri leaves the
+    M.flat[::M.shape[0] + 1] += z              # zero lower part as it is
+    inv, info = ztrtri(M, lower=0, overwrite_c=1)
     if info != 0:
         return 0.0
-    return float(1.0 / np.linalg.norm(np.triu(inv), "fro"))
+    return float(1.0 / np.linalg.norm(inv, "fro"))
 
 
 def _circle_clear(T22: np.ndarray, c: complex, R: float, eta: float) -> bool:
@@ -364,7 +435,54 @@ def _circle_clear(T22: np.ndarray, c: complex, R: float, eta: float) -> bool:
     return False
 
 
-def _cluster_radius(schur, members, lam, eta):
+def _henrici_upper(eta: float, u: float, k: int) -> float:
+    """An upper bound of :func:`_henrici`'s radius in closed form: at
+    ``rho = max_j (k eta u^j)^(1/(j+1))`` every term ``eta u^j / rho^(j+1)`` of
+    the sum is at most ``1/k``, so the sum is at most 1 and the root (where the
+    decreasing sum equals 1) is no larger; within a factor ``k`` of it."""
+    if eta <= 0.0:
+        return 0.0
+    if u <= 0.0 or k == 1:
+        return eta
+    j = np.arange(k)
+    return float(np.exp(np.max((np.log(k) + np.log(eta) + j * np.log(u)) / (j + 1))))
+
+
+def _semisimple_radius(xr, yl, members, first_order) -> float | None:
+    """First-order radius of a cluster with independent eigenvectors, from them
+    alone (no Schur form), or None when they are not independent.
+
+    ``W = [X_c, X_rest]`` (right eigenvectors) diagonalizes ``Ab``; the rows of
+    ``W^-1`` for the cluster are ``G Y_c^H``, ``G = (Y_c^H X_c)^-1``, so to first
+    order the cluster's eigenvalues under ``E`` are those of ``L_c + G Y_c^H E X_c``
+    (``L_c`` diagonal) and lie, by Bauer-Fike, within
+    ``kappa_c |E|``, ``kappa_c = |X_c|_2 |G Y_c^H|_2``, of the computed ones: the
+    same first-order claim as ``kappa_i first_order`` of a simple eigenvalue (for
+    k = 1 it is exactly that).  Taken only where the unit eigenvectors are
+    independent (condition <= :data:`SEMISIMPLE_CONDITION`; a defective cluster's
+    are nearly parallel) and, by the caller, only where the radius is far below
+    the distance to the rest of the spectrum (the neglected second order).
+    """
+    k = members.size
+    W = np.concatenate([xr[:, members], yl[:, members]], axis=1)
+    C = W.conj().T @ W                         # all the k x k products at once
+    XX, YY, YX = C[:k, :k], C[k:, k:], C[k:, :k]
+    dx = np.sqrt(np.diag(XX).real)
+    gram = np.linalg.eigvalsh(XX / np.outer(dx, dx))     # of the unit eigenvectors
+    if not gram[0] * SEMISIMPLE_CONDITION ** 2 >= gram[-1]:
+        return None
+    try:
+        G = np.linalg.inv(YX)
+    except np.linalg.LinAlgError:
+        return None
+    with np.errstate(invalid="ignore", over="ignore"):
+        # |X_c|_2 |G Y_c^H|_2 from the largest eigenvalues of X^H X and G Y^H Y G^H
+        kappa_c = float(np.sqrt(np.linalg.eigvalsh(XX)[-1]
+                                * np.linalg.eigvalsh(G @ YY @ G.conj().T)[-1]))
+    return kappa_c * first_order if np.isfinite(kappa_c) else None
+
+
+def _cluster_radius(schur, members, lam, eta, accept=None):
     """Error radius of each member of a cluster of eigenvalues (None when the
     cluster cannot be isolated from the rest of the spectrum).
 
@@ -387,8 +505,15 @@ def _cluster_radius(schur, members, lam, eta):
     (:func:`_circle_clear`) and no eigenvalue of ``T22`` lies inside one.  A member's radius is the distance from it to its
     circle's far side, plus the distance of the members from the Schur form's
     eigenvalues (two eigensolvers split a defective block differently).
+
+    Cheap certificate first: the whole cluster as one group with the closed-form
+    Henrici radius (:func:`_henrici_upper`), isolated by the one test at its
+    centre.  When that succeeds and ``accept(members, radii)`` says those radii
+    already decide (off the imaginary axis, clear of every other disk), they are
+    returned, larger than the circles would give but a bound all the same; the
+    circles are searched only where the cheap radii do not decide.
     """
-    T, Q = schur
+    T = schur
     n = T.shape[0]
     k = len(members)
     d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
@@ -399,7 +524,7 @@ def _cluster_radius(schur, members, lam, eta):
         select = np.zeros(n, dtype=np.int32)
         select[pick] = 1
         lwork, _ = ztrsen_lwork(select, T, job="E")
-        Ts, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+        Ts, _, _, m, s, _, info = ztrsen(select, T, T, job="E", wantq=0,
                                          lwork=max(int(lwork.real), 1))
         if info != 0 or m != k or not s > 0.0:
             return None
@@ -410,10 +535,18 @@ def _cluster_radius(schur, members, lam, eta):
     nearest = np.min(np.abs(np.diag(T22)[:, None] - t[None, :])) if T22 is not None else np.inf
     if not eta1 < nearest:                     # sigma_min(cI - T22) <= that distance
         return None
+    mismatch = float(d[pick].max())
+    if accept is not None:
+        centre = t.mean()
+        R = float(np.abs(t - centre).max()) + _henrici_upper(
+            eta1, float(np.linalg.norm(np.triu(T11, 1), "fro")), k)
+        if T22 is None or _sigma_min_lower(T22, centre) > eta1 + R:
+            cheap = np.abs(lam[members] - centre) + R + mismatch
+            if accept(members, cheap):
+                return cheap
     # groups: single linkage of the diagonal closer than eta1 (inseparable); a
     # large cluster is one group (the search below costs about k^5)
-    _, group = scipy.sparse.csgraph.connected_components(
-        scipy.sparse.csr_matrix(np.abs(t[:, None] - t[None, :]) <= eta1), directed=False)
+    group = _components(np.abs(t[:, None] - t[None, :]) <= eta1)
     if k > MAX_GROUPED:
         group[:] = 0
     cache = {}
@@ -451,18 +584,20 @@ def _cluster_radius(schur, members, lam, eta):
                 return None
     # each member of lam: the circle of the Schur eigenvalue nearest it
     near = np.argmin(np.abs(lam[members][:, None] - t[None, :]), axis=1)
-    mismatch = float(d[pick].max())
     return np.array([abs(lam[i] - disks[group[j]][0]) + disks[group[j]][1] + mismatch
                      for i, j in zip(members, near)])
 
 
-def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
+def _radii(schur_of, lam, xr, yl, kappa, first_order, eta) -> np.ndarray:
     """Error radius of each eigenvalue: the bound of the cluster it belongs to.
 
     Clusters start as single eigenvalues with the first-order bound
     ``kappa_i first_order`` (eigenvalues inside each other's disks start as
     one cluster).  While two clusters' disks overlap, the closest such pair
-    is merged and the merged cluster gets :func:`_cluster_radius`; a cluster
+    is merged.  A cluster gets the first-order bound from its eigenvectors
+    (:func:`_semisimple_radius`) where that decides, else :func:`_cluster_radius`
+    (``schur_of()`` gives the complex Schur form, computed at the first need;
+    ``xr``, ``yl`` are the right and left eigenvectors); a cluster
     that cannot be isolated (``inf``) merges on (one of more than
     :data:`MAX_GROUPED` takes in as many eigenvalues again, nearest first).
     The whole spectrum as one cluster always has a finite bound, so this ends
@@ -477,15 +612,34 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
     # eigenvalues inside each other's disks (repeated poles) start as one cluster
     with np.errstate(invalid="ignore"):
         mutual = dist <= np.minimum(radius[:, None], radius[None, :])
-    _, label = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(mutual),
-                                                         directed=False)
-    schur = None
+    label = _components(mutual)
+
+    def decided(members, r):
+        """Whether radii r of the members keep their disks off the imaginary axis
+        and clear of every other eigenvalue's present disk."""
+        if not np.all(np.abs(lam[members].real) > r):
+            return False
+        d = dist[members]
+        d[:, members] = np.inf                 # the members' own disks
+        with np.errstate(invalid="ignore"):
+            return bool(np.all(d > r[:, None] + radius[None, :]))
+
+    def bound(members):
+        """Radii of a cluster: the first-order bound from its eigenvectors where
+        that decides (:func:`_semisimple_radius`), else :func:`_cluster_radius`."""
+        r = _semisimple_radius(xr, yl, members, first_order)
+        if r is not None:
+            d = dist[members]
+            d[:, members] = np.inf
+            r = np.full(members.size, r)
+            if r[0] <= SEMISIMPLE_SEPARATION * d.min() and decided(members, r):
+                return r
+        r = _cluster_radius(schur_of(), members, lam, eta, decided)
+        return np.inf if r is None else r
+
     for c in np.flatnonzero(np.bincount(label) > 1):
         members = np.flatnonzero(label == c)
-        if schur is None:
-            schur = scipy.linalg.schur(Ab, output="complex")
-        r = _cluster_radius(schur, members, lam, eta)
-        radius[members] = np.inf if r is None else r
+        radius[members] = bound(members)
     while True:
         with np.errstate(invalid="ignore"):
             gap = dist - (radius[:, None] + radius[None, :])
@@ -504,39 +658,37 @@ def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
         else:
             label[label == label[j]] = label[i]
         members = np.flatnonzero(label == label[i])
-        if schur is None:
-            schur = scipy.linalg.schur(Ab, output="complex")
-        r = _cluster_radius(schur, members, lam, eta)
-        radius[members] = np.inf if r is None else r
-    for i in np.flatnonzero(lam.imag != 0.0):             # conjugates: one radius
-        j = int(np.argmin(np.abs(lam - lam[i].conjugate())))
-        radius[i] = radius[j] = max(radius[i], radius[j])
+        radius[members] = bound(members)
+    cplx = np.flatnonzero(lam.imag != 0.0)               # conjugates: one radius
+    if cplx.size:
+        mirror = np.argmin(np.abs(lam[None, :] - lam[cplx].conjugate()[:, None]), axis=1)
+        pair = np.maximum(radius[cplx], radius[mirror])
+        np.maximum.at(radius, cplx, pair)
+        np.maximum.at(radius, mirror, pair)
     return radius, label
 
 
-def _kinds(lam, radius) -> np.ndarray:
+def _unions(lam, radius) -> np.ndarray:
+    """Label of the connected union of disks ``|z - l_i| <= r_i`` holding each eigenvalue."""
+    return _components(np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :])
+
+
+def _kinds(lam, radius, comp) -> np.ndarray:
     """Kind of each eigenvalue, decided per connected union of error disks
     ``|z - l_i| <= r_i``: the side it lies on when no disk of it reaches the
     imaginary axis (a connected union off the axis lies in one half-plane and
     holds as many eigenvalues of ``A`` as computed ones), else ``"axis"``, and
     ``"origin"`` for an eigenvalue whose own disk holds 0."""
-    n = lam.size
-    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
-    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
-                                                        directed=False)
-    kind = np.full(n, "stable", dtype="<U8")
+    reaches = np.bincount(comp, weights=np.abs(lam.real) <= radius) > 0      # per union
+    _, first = np.unique(comp, return_index=True)
+    kind = np.where(reaches[comp], "axis",
+                    np.where(lam[first].real[comp] > 0.0, "unstable", "stable")).astype("<U8")
     at_origin = np.abs(lam) <= radius
-    for c in np.unique(comp):
-        m = comp == c
-        if np.any(np.abs(lam[m].real) <= radius[m]):
-            kind[m] = "axis"
-        elif lam[m][0].real > 0.0:
-            kind[m] = "unstable"
     kind[at_origin] = "origin"
     return kind
 
 
-def _neutral_only_at_zero_mean(Ab, lam, radius, kind, first_order) -> np.ndarray:
+def _neutral_only_at_zero_mean(schur_of, lam, comp, kind, first_order) -> np.ndarray:
     """An undecided group of several eigenvalues is neutral only where their mean is 0.
 
     A disk that holds 0 cannot tell a Jordan block at the origin from one at
@@ -549,24 +701,21 @@ def _neutral_only_at_zero_mean(Ab, lam, radius, kind, first_order) -> np.ndarray
     (undecided, verdict marginal), never neutral.
     """
     n = lam.size
-    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
-    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
-                                                        directed=False)
     schur = None
-    for c in np.unique(comp):
+    size = np.bincount(comp)
+    has_origin = np.bincount(comp, weights=kind == "origin") > 0
+    for c in np.flatnonzero((size >= 2) & has_origin):
         members = np.flatnonzero(comp == c)
-        if members.size < 2 or not np.any(kind[members] == "origin"):
-            continue
         s = 1.0
         if members.size < n:
             if schur is None:
-                schur = scipy.linalg.schur(Ab, output="complex")
-            T, Q = schur
+                schur = schur_of()
+            T = schur
             d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
             select = np.zeros(n, dtype=np.int32)
             select[np.argsort(d, kind="stable")[:members.size]] = 1
             lwork, _ = ztrsen_lwork(select, T, job="E")
-            _, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+            _, _, _, m, s, _, info = ztrsen(select, T, T, job="E", wantq=0,
                                             lwork=max(int(lwork.real), 1))
             if info != 0 or m != members.size:
                 s = 0.0
@@ -600,6 +749,39 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise FlixpyError(f"the state matrix must be square, got shape {A.shape}")
+    if A.shape[0] >= ONE_THREAD_BELOW:
+        return _spectrum(A, vectors)
+    with _one_blas_thread():
+        return _spectrum(A, vectors)
+
+
+_BLAS = {"controller": None, "depth": 0, "limiter": None, "lock": threading.Lock()}
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    """Limit the BLAS/LAPACK libraries to one thread (threadpoolctl) while inside.
+
+    The limit is process-wide: the first of concurrent callers (threads) sets
+    it, the last restores the original; the controller is made at the first
+    call (the libraries it sees are loaded by then)."""
+    with _BLAS["lock"]:
+        if _BLAS["controller"] is None:
+            import threadpoolctl
+            _BLAS["controller"] = threadpoolctl.ThreadpoolController()
+        if _BLAS["depth"] == 0:
+            _BLAS["limiter"] = _BLAS["controller"].limit(limits=1, user_api="blas")
+        _BLAS["depth"] += 1
+    try:
+        yield
+    finally:
+        with _BLAS["lock"]:
+            _BLAS["depth"] -= 1
+            if _BLAS["depth"] == 0:
+                _BLAS["limiter"].restore_original_limits()
+
+
+def _spectrum(A: np.ndarray, vectors: bool) -> Spectrum:
     n = A.shape[0]
     if n == 0:
         z = np.zeros(0)
@@ -610,9 +792,19 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
     Ab, T = balance(A)
     norm = float(np.linalg.norm(Ab, "fro"))
     lam, yl, xr, kappa = _eig(Ab)
-    radius, label = _radii(Ab, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
-    kind = _kinds(lam, radius)
-    kind = _neutral_only_at_zero_mean(Ab, lam, radius, kind, TOL_FACTOR * _EPS * norm)
+    complex_schur = []
+
+    def schur_of():
+        """The complex Schur form of ``Ab``, computed once, when a cluster needs it."""
+        if not complex_schur:
+            complex_schur.append(_complex_schur(Ab))
+        return complex_schur[0]
+
+    radius, label = _radii(schur_of, lam, xr, yl, kappa, TOL_FACTOR * _EPS * norm,
+                           BACKWARD_ERROR * _EPS * norm)
+    comp = _unions(lam, radius)
+    kind = _kinds(lam, radius, comp)
+    kind = _neutral_only_at_zero_mean(schur_of, lam, comp, kind, TOL_FACTOR * _EPS * norm)
     if n > MAX_GROUPED and np.all(label == label[0]):
         # no cluster could be isolated: the bound is Henrici's for the whole
         # matrix, loose enough to hold 0 for all; undecided, never neutral
