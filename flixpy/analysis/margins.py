@@ -46,6 +46,7 @@ from scipy.optimize import brentq, minimize_scalar
 from ..errors import FlixpyError
 from ..model import System
 from .freq import FrequencyEvaluator, default_grid, one_blas_thread
+from .loop_eval import LoopEvaluator
 from .loops import AXIS_LOOPS, loop_index, loop_transfer
 from ..spectrum import Spectrum, balance, spectrum
 
@@ -570,7 +571,6 @@ def _margins(L: System, omega) -> Margins:
     w = np.unique(w)
     lo, hi = float(w[0]), float(w[-1])
     n = L.n_states
-    ev = FrequencyEvaluator(L.A, L.B, L.C, L.D)
     ol = spectrum(L.A)
     res = Margins(title=L.title, omega_min=lo, omega_max=hi, n_points=0, open_loop_states=n)
     res.open_loop_unstable = ol.n_unstable
@@ -609,26 +609,32 @@ def _margins(L: System, omega) -> Margins:
         raise FlixpyError(f"every frequency of the grid ({lo:.4g}..{hi:.4g} rad/s) lies within the "
                           "uncertainty of an open-loop eigenvalue on the imaginary axis: the "
                           "model's entries span too wide a range for its margins", title=L.title)
-    try:
-        # the built-in accuracy check judges the given grid; beyond it (a few
-        # decades past the fastest pole, |L| tiny) relative accuracy is moot
+    # modal grid (checked against the exact solve on the given grid), else the
+    # frequency-response engine with its own accuracy check and fallback
+    lev = LoopEvaluator(L, ol)
+    l = lev.grid(grid, inside)
+    if l is not None:
+        def on_axis(ws):
+            return lev.modal(np.asarray(ws, float))
+    else:
         l = np.empty(grid.size, complex)
-        l[inside] = ev(grid[inside])[:, 0, 0]
-        if not inside.all():
-            l[~inside] = ev(grid[~inside], check=False)[:, 0, 0]
-        res.response = (grid[inside], l[inside])
-    except FlixpyError as exc:
-        raise exc.located(title=L.title)
-    if ev.info.fallback:
-        res.notes.append("frequency response used the Schur fallback "
-                         f"(check deviation {ev.info.check_error:.2g})")
-
-    def at(x):
-        """L at w = exp(x) (infinite at a pole on the imaginary axis)."""
         try:
-            return complex(ev(np.array([math.exp(x)]), check=False)[0, 0, 0])
-        except FlixpyError:
-            return complex(math.inf, 0.0)
+            # the built-in accuracy check judges the given grid; beyond it (a few
+            # decades past the fastest pole, |L| tiny) relative accuracy is moot
+            ev = FrequencyEvaluator(L.A, L.B, L.C, L.D)
+            l[inside] = ev(grid[inside])[:, 0, 0]
+            if not inside.all():
+                l[~inside] = ev(grid[~inside], check=False)[:, 0, 0]
+        except FlixpyError as exc:
+            raise exc.located(title=L.title)
+        if ev.info.fallback:
+            res.notes.append("frequency response used the Schur fallback "
+                             f"(check deviation {ev.info.check_error:.2g})")
+
+        def on_axis(ws):
+            return ev(np.asarray(ws, float), check=False)[:, 0, 0]
+    res.response = (grid[inside], l[inside])
+    at = lev.at
 
     # brackets holding an undamped open-loop pole: L passes through infinity
     # there, which changes signs without crossing anything
@@ -643,11 +649,9 @@ def _margins(L: System, omega) -> Margins:
         logmag = np.log(mag)
 
     # ---- gain crossovers: sign changes of log|L|
-    for k in _sign_changes(logmag):
-        if at_pole(k):
-            continue
-        xc = _root(lambda t: math.log(abs(at(t)) or 1e-300), x[k], x[k + 1], logmag[k])
-        Lc = at(xc)
+    ks = [k for k in _sign_changes(logmag) if not at_pole(k)]
+    for k, xc, Lc, _ in _crossings(lev, "gain", x, ks, logmag,
+                                   lambda t: math.log(abs(at(t)) or 1e-300)):
         wc = math.exp(xc)
         ph = math.degrees(math.atan2(Lc.imag, Lc.real))
         pm = _wrap180(ph + 180.0)
@@ -656,16 +660,15 @@ def _margins(L: System, omega) -> Margins:
 
     # ---- phase crossovers: Im L changes sign while Re L < 0
     sinph = np.where(mag > 0, l.imag / np.where(mag > 0, mag, 1.0), 0.0)
-    for k in _sign_changes(sinph):
-        if not (l.real[k] < 0 or l.real[k + 1] < 0) or at_pole(k):
-            continue
-        xc = _root(lambda t: (lambda v: v.imag / abs(v) if v != 0 else 0.0)(at(t)),
-                   x[k], x[k + 1], sinph[k])
-        Lc = at(xc)
+    ks = [k for k in _sign_changes(sinph)
+          if (l.real[k] < 0 or l.real[k + 1] < 0) and not at_pole(k)]
+    for k, xc, Lc, dldw in _crossings(lev, "phase", x, ks, sinph,
+                                      lambda t: (lambda v: v.imag / abs(v) if v != 0 else 0.0)(at(t))):
         if not (Lc.real < 0 and math.isfinite(abs(Lc))) or abs(Lc.imag) > 1e-6 * abs(Lc):
             continue                     # the sign change was a pole, not a crossing
         wc = math.exp(xc)
-        res.phase_crossovers.append(_phase_crossover(wc, abs(Lc), _change_at(at, xc, Lc)))
+        change = _change_at(at, xc, Lc) if dldw is None else _change_from(Lc, dldw)
+        res.phase_crossovers.append(_phase_crossover(wc, abs(Lc), change))
 
     # ---- the Nyquist plot's ends: w = 0 and w = inf
     l0, dl0, order = _static(L, ol, w_low)
@@ -680,24 +683,26 @@ def _margins(L: System, omega) -> Margins:
 
     # ---- local maxima of |L| and the resonance peaks among them, tagged with
     # the eigenvalue producing each
-    maxima = _gain_maxima(ol, at, x, logmag)
+    maxima = _gain_maxima(ol, at, x, logmag, lev)
     res.gain_maxima = [GainMaximum(wp, _db(Lp)) for wp, Lp, _ in maxima]
     res.transfer = L
     _peaks(L, ol, at, maxima, res)
 
     # ---- Nyquist count on the indented contour
     if cl is not None:
-        _nyquist(L, ev, ol, cl, res)
+        _nyquist(L, on_axis, ol, cl, res)
 
     # ---- vector margin min |1 + L| and disk margin sup |(1 - L)/(1 + L)|
     d1 = np.abs(1.0 + l)
     k = int(np.argmin(d1))
-    xv, vm = _refine_extremum(lambda t: abs(1.0 + at(t)), x, k, minimize=True)
+    xv, vm = _extremum(lev, ((1.0, 1.0, 1.0),), x, k, False,
+                       lambda t: abs(1.0 + at(t)), lambda v: abs(1.0 + v))
     res.vector_margin, res.vector_margin_frequency = vm, math.exp(xv)
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.abs((1.0 - l) / (1.0 + l))
     k = int(np.nanargmax(np.where(np.isfinite(f), f, np.inf)))
-    xd, fmax = _refine_extremum(lambda t: _disk_ratio(at(t)), x, k, minimize=False)
+    xd, fmax = _extremum(lev, ((1.0, 1.0, -1.0), (-1.0, 1.0, 1.0)), x, k, True,
+                         lambda t: _disk_ratio(at(t)), _disk_ratio)
     wd = math.exp(xd)
     for wend, lend in ((0.0, l0), (math.inf, D)):      # the ends of the axis
         if lend is None:
@@ -775,6 +780,61 @@ def _change_at(at, xc, Lc):
     return 2 if dsdk.real > 0 else -2
 
 
+def _change_from(Lc, dldw):
+    """:func:`_change_at` with the derivative ``dL/dw`` given (exact solve)."""
+    if dldw == 0 or not np.isfinite(dldw):
+        return None
+    dsdk = 1j * Lc * Lc / dldw
+    if abs(dsdk.real) <= 1e-8 * abs(dsdk):
+        return None
+    return 2 if dsdk.real > 0 else -2
+
+
+def _crossings(lev, kind, x, ks, fgrid, scalar_fun):
+    """Refined crossings of the brackets ``[x[k], x[k+1]]``, ``k`` in ``ks``:
+    ``(k, log w, L, dL/dw)`` in bracket order, by the vectorized Newton
+    iteration and exact polish (:func:`_newton_roots`); a bracket where that
+    finds no sign change (a near-tangent double crossing) goes to the scalar
+    search :func:`_root` on ``scalar_fun`` (then ``dL/dw`` is None)."""
+    if not ks:
+        return []
+    ks = np.asarray(ks, int)
+    a, b = x[ks], x[ks + 1]
+    xr = _newton_roots(lev, kind, a, b)
+    good = np.isfinite(xr)
+    xp = Lp = Lwp = None
+    if good.any():
+        xp, Lp, Lwp = _polish_roots(lev, kind, xr[good], a[good], b[good])
+    out, j = [], 0
+    for i, k in enumerate(ks):
+        if good[i]:
+            out.append((int(k), float(xp[j]), complex(Lp[j]), complex(Lwp[j])))
+            j += 1
+        else:
+            xc = _root(scalar_fun, x[k], x[k + 1], fgrid[k])
+            out.append((int(k), xc, lev.at(xc), None))
+    return out
+
+
+def _extremum(lev, terms, x, k, maximize, fun, value):
+    """:func:`_refine_extremum` by the vectorized Newton iteration on
+    ``sum c log|alpha + beta L|`` (``terms``, see :func:`_ext_fd`); ``fun``
+    is the (exact) value of ``L`` at ``log w`` and ``value(L)`` what is
+    returned; the scalar search where the bracket ``[x[k-1], x[k+1]]``
+    holds no stationary point of the right kind."""
+    a, b = x[max(k - 1, 0)], x[min(k + 1, x.size - 1)]
+    if b <= a:
+        return x[k], fun(x[k])
+    xs, _, Ls = _newton_extrema(lev, terms, [a], [b], [x[k]], maximize)
+    if not np.isfinite(xs[0]):
+        return _refine_extremum(fun, x, k, minimize=not maximize)
+    v = value(complex(Ls[0]))
+    fk = fun(x[k])
+    if (v > fk) if maximize else (v < fk):
+        return float(xs[0]), float(v)
+    return float(x[k]), float(fk)
+
+
 def _static(L: System, ol: Spectrum, w_low: float):
     """``(L(0), dL/ds(0), pole order)`` of L at s = 0.
 
@@ -839,7 +899,7 @@ def _static(L: System, ol: Spectrum, w_low: float):
         return None, None, m0
 
 
-def _gain_maxima(ol: Spectrum, at, x, logmag) -> list:
+def _gain_maxima(ol: Spectrum, at, x, logmag, lev=None) -> list:
     """Every local maximum of |L| on the grid, refined on the exact response.
 
     A maximum found between grid points ``x[k-1]`` and ``x[k+1]`` (``log w``)
@@ -857,10 +917,25 @@ def _gain_maxima(ol: Spectrum, at, x, logmag) -> list:
     lam = ol.eigenvalues
     axis = [int(i) for i in np.flatnonzero(ol.mask("axis")) if lam[i].imag > 0]
     out = []
-    for k in _local_maxima(logmag):
+    ks = _local_maxima(logmag)
+    found = {}
+    if lev is not None and ks:
+        # all at once: vectorized Newton on d log|L| / d log w = 0, exact polish
+        kk = np.array(ks, int)
+        xs, fs, Ls = _newton_extrema(lev, ((1.0, 0.0, 1.0),), x[kk - 1], x[kk + 1], x[kk],
+                                     True)
+        found = {int(k): (float(xp), float(fp), complex(Lp))
+                 for k, xp, fp, Lp in zip(kk, xs, fs, Ls) if np.isfinite(xp)}
+    for k in ks:
         near = [i for i in axis if math.exp(x[k - 1]) <= lam[i].imag <= math.exp(x[k + 1])]
         if near:
             out.append((float(lam[near[0]].imag), complex(math.inf, 0.0), near[0]))
+            continue
+        if k in found:
+            xp, fp, Lp = found[k]
+            if fp < logmag[k]:
+                xp, Lp = x[k], at(x[k])
+            out.append((math.exp(xp), Lp, None))
             continue
         r = minimize_scalar(lambda t: -math.log(abs(at(t)) or 1e-300),
                             bounds=(x[k - 1], x[k + 1]), method="bounded",
@@ -1040,7 +1115,7 @@ def _closed_loop(L, res) -> Spectrum | None:
 # ---------------------------------------------------------------------------
 # Nyquist count
 
-def _nyquist(L, ev, ol: Spectrum, cl: Spectrum, res):
+def _nyquist(L, on_axis, ol: Spectrum, cl: Spectrum, res):
     """Integer Nyquist count ``Z = P - N`` on the indented contour.
 
     The contour runs up the imaginary axis, around every open-loop pole on
@@ -1134,14 +1209,14 @@ def _nyquist(L, ev, ol: Spectrum, cl: Spectrum, res):
             continue
         if p == 0.0:        # no pole at the origin: start at w = 0 exactly
             w0 = 1e-3 * rmin
-            dphi += _track_w(ev, np.linspace(0.0, w0, 9))
+            dphi += _track_w(on_axis, np.linspace(0.0, w0, 9))
             p = w0
         if q <= p:
             continue
         pts = np.geomspace(p, q, max(int(40 * math.log10(q / p)) + 2, 3))
         pts = _augment(pts, light, p, q, zeta_max=0.5)
-        dphi += _track_w(ev, pts)
-    tail = abs(1.0 + complex(ev(np.array([w_top]), check=False)[0, 0, 0]) - (1.0 + float(L.D[0, 0])))
+        dphi += _track_w(on_axis, pts)
+    tail = abs(1.0 + complex(on_axis(np.array([w_top]))[0]) - (1.0 + float(L.D[0, 0])))
     if tail > 0.05 * abs(1.0 + float(L.D[0, 0])):
         res.notes.append(f"Nyquist: 1 + L has not settled at {w_top:.3g} rad/s")
     ccw = dphi / math.pi
@@ -1175,10 +1250,11 @@ def _track(fun, t0, t1, npts, max_rounds=30):
     return float(ph[-1] - ph[0])
 
 
-def _track_w(ev, w):
-    """Argument change of 1 + L(jw) along the axis points w (refined)."""
+def _track_w(on_axis, w):
+    """Argument change of 1 + L(jw) along the axis points w (refined);
+    ``on_axis(w)`` is ``L(jw)``."""
     def fun(ws):
-        return 1.0 + ev(np.asarray(ws, float), check=False)[:, 0, 0]
+        return 1.0 + on_axis(np.asarray(ws, float))
 
     if w[0] == 0.0:
         return _track(fun, w[0], w[-1], w.size)
@@ -1196,6 +1272,162 @@ def _track_w(ev, w):
         t, f = t[o], f[o]
     ph = np.unwrap(np.angle(f))
     return float(ph[-1] - ph[0])
+
+
+# ---------------------------------------------------------------------------
+# Vectorized refinement (see flixpy.analysis.loop_eval): every crossing and
+# extremum of one kind is iterated at once by a safeguarded Newton method on
+# the modal form (the exact solve when the modal form failed its check),
+# then polished by one Newton step on the exact solve, whose values are the
+# ones reported.
+
+#: Newton iterations before a bracket is given up to the scalar search.
+NEWTON_ITERATIONS = 60
+
+
+def _cross_fd(kind, L, Lw, w):
+    """``(f, df/dx)`` in ``x = log w`` of ``log|L|`` (``gain``) or
+    ``Im L / |L|`` (``phase``)."""
+    with np.errstate(all="ignore"):
+        m = np.abs(L)
+        q = Lw / L
+        if kind == "gain":
+            return np.log(np.where(m > 0, m, 1e-300)), w * q.real
+        return np.where(m > 0, L.imag / np.where(m > 0, m, 1.0), 0.0), w * (L.real / m) * q.imag
+
+
+def _ext_fd(terms, L, Lw, Lww, w):
+    """``(f, f', f'')`` in ``x = log w`` of ``f = sum c log|alpha + beta L|``."""
+    f = np.zeros(L.shape)
+    g = np.zeros(L.shape)
+    h = np.zeros(L.shape)
+    with np.errstate(all="ignore"):
+        for c, al, be in terms:
+            u = al + be * L
+            q1 = be * Lw / u
+            q2 = be * Lww / u
+            f += c * np.log(np.abs(u))
+            g += c * w * q1.real
+            h += c * (w * q1.real + w * w * (q2 - q1 * q1).real)
+    return f, g, h
+
+
+def _newton_roots(ev, kind, a, b):
+    """Roots of :func:`_cross_fd` in the brackets ``[a, b]`` (arrays in
+    ``log w``), converged on the iteration form of ``ev``; NaN where the
+    bracket holds no sign change there."""
+    a, b = np.array(a, float), np.array(b, float)
+    x = np.full(a.size, np.nan)
+    if a.size == 0:
+        return x
+    La = ev.iterate(np.exp(np.concatenate([a, b])))
+    fab, _ = _cross_fd(kind, La[0], La[1], np.exp(np.concatenate([a, b])))
+    fa, fb = fab[:a.size], fab[a.size:]
+    x[fa == 0] = a[fa == 0]
+    x[fb == 0] = b[fb == 0]
+    act = np.flatnonzero((fa * fb < 0) & np.isfinite(fa) & np.isfinite(fb))
+    a, b, fa, fb = a[act], b[act], fa[act], fb[act]
+    xc = a - fa * (b - a) / (fb - fa)
+    xc = np.where((xc > a) & (xc < b), xc, 0.5 * (a + b))
+    live = np.ones(act.size, bool)
+    for _ in range(NEWTON_ITERATIONS):
+        i = np.flatnonzero(live)
+        if i.size == 0:
+            break
+        wi = np.exp(xc[i])
+        Li, Lwi, _ = ev.iterate(wi)
+        f, d = _cross_fd(kind, Li, Lwi, wi)
+        zero = f == 0
+        left = np.sign(f) == np.sign(fa[i])
+        a[i] = np.where(left, xc[i], a[i])
+        fa[i] = np.where(left, f, fa[i])
+        b[i] = np.where(left, b[i], xc[i])
+        fb[i] = np.where(left, fb[i], f)
+        with np.errstate(all="ignore"):
+            xn = xc[i] - f / d
+        bad = ~((xn > a[i]) & (xn < b[i]))
+        xn = np.where(bad, 0.5 * (a[i] + b[i]), xn)
+        step = np.abs(xn - xc[i])
+        tol = 4 * _EPS * np.maximum(np.abs(xc[i]), 1.0)
+        done = zero | ((step <= tol) & ~bad) | (b[i] - a[i] <= tol)
+        xc[i] = np.where(zero, xc[i], xn)
+        live[i[done]] = False
+    x[act] = xc
+    return x
+
+
+def _polish_roots(ev, kind, x, a, b):
+    """One Newton step of the roots ``x`` on the exact solve (kept in
+    ``[a, b]``), then ``(x, L, L_w)`` there by the exact solve."""
+    w = np.exp(x)
+    L, Lw, _ = ev.exact(w)
+    f, d = _cross_fd(kind, L, Lw, w)
+    with np.errstate(all="ignore"):
+        xn = x - f / d
+    ok = np.isfinite(xn) & (xn >= a) & (xn <= b) & (f != 0)
+    if ok.any():
+        x = np.where(ok, xn, x)
+        L2, Lw2, _ = ev.exact(np.exp(x[ok]))
+        L, Lw = L.copy(), Lw.copy()
+        L[ok], Lw[ok] = L2, Lw2
+    return x, L, Lw
+
+
+def _newton_extrema(ev, terms, a, b, x0, maximize):
+    """Stationary points of ``f = sum c log|alpha + beta L|`` (see
+    :func:`_ext_fd`) in ``[a, b]`` from ``x0``, a maximum (``maximize``) or a
+    minimum, iterated on ``ev``'s iteration form and polished by one
+    Newton step on the exact solve.  Returns ``(x, f, L)`` by the exact
+    solve, NaN where ``f'`` does not change sign as required over ``[a, b]``."""
+    a, b, x0 = np.array(a, float), np.array(b, float), np.array(x0, float)
+    sgn = -1.0 if maximize else 1.0            # f' goes from sgn*(-) to sgn*(+)
+    out_x = np.full(a.size, np.nan)
+    out_f = np.full(a.size, np.nan)
+    out_L = np.full(a.size, np.nan, complex)
+    if a.size == 0:
+        return out_x, out_f, out_L
+    wab = np.exp(np.concatenate([a, b]))
+    Lab = ev.iterate(wab, order=2)
+    _, gab, _ = _ext_fd(terms, Lab[0], Lab[1], Lab[2], wab)
+    ga, gb = sgn * gab[:a.size], sgn * gab[a.size:]
+    act = np.flatnonzero((ga < 0) & (gb > 0))
+    a, b, xc = a[act], b[act], np.clip(x0[act], a[act], b[act])
+    live = np.ones(act.size, bool)
+    for _ in range(NEWTON_ITERATIONS):
+        i = np.flatnonzero(live)
+        if i.size == 0:
+            break
+        wi = np.exp(xc[i])
+        Li, Lwi, Lwwi = ev.iterate(wi, order=2)
+        _, g, h = _ext_fd(terms, Li, Lwi, Lwwi, wi)
+        g, h = sgn * g, sgn * h
+        zero = g == 0
+        a[i] = np.where(g < 0, xc[i], a[i])
+        b[i] = np.where(g > 0, xc[i], b[i])
+        with np.errstate(all="ignore"):
+            xn = xc[i] - g / h
+        bad = ~((xn > a[i]) & (xn < b[i]) & (h > 0))
+        xn = np.where(bad, 0.5 * (a[i] + b[i]), xn)
+        step = np.abs(xn - xc[i])
+        tol = 4 * _EPS * np.maximum(np.abs(xc[i]), 1.0)
+        done = zero | ((step <= tol) & ~bad) | (b[i] - a[i] <= tol)
+        xc[i] = np.where(zero, xc[i], xn)
+        live[i[done]] = False
+    # polish: one Newton step on the exact solve
+    w = np.exp(xc)
+    L, Lw, Lww = ev.exact(w, order=2)
+    f, g, h = _ext_fd(terms, L, Lw, Lww, w)
+    with np.errstate(all="ignore"):
+        xn = xc - g / h
+    ok = np.isfinite(xn) & (xn >= a) & (xn <= b) & (sgn * h > 0) & (g != 0)
+    if ok.any():
+        L2 = ev.exact(np.exp(xn[ok]), order=0)[0]
+        f2 = _ext_fd(terms, L2, np.zeros_like(L2), np.zeros_like(L2), np.exp(xn[ok]))[0]
+        better = (f2 >= f[ok]) if maximize else (f2 <= f[ok])
+        j = np.flatnonzero(ok)[better]
+        xc[j], f[j], L[j] = xn[ok][better], f2[better], L2[better]
+    out_x[act], out_f[act], out_L[act] = xc, f, L
+    return out_x, out_f, out_L
 
 
 def loop_margins(open_loop_system: System, loop, closure_sign: float = +1,
