@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
@@ -77,6 +78,7 @@ STATE_CLASSES = (
 _STATE_RES = [(name, re.compile(p, re.IGNORECASE)) for name, p in STATE_CLASSES]
 
 
+@lru_cache(maxsize=4096)
 def state_class(label: str) -> str:
     """Class of a state from its label: the first of :data:`STATE_CLASSES`
     whose pattern matches, else ``"other"``.

@@ -97,6 +97,7 @@ class LoopEvaluator:
         self.D = float(L.D[0, 0])
         self.modal_ok = False
         self.check_error = np.inf
+        self._finite = True
         if n == 0:
             self.modal_ok = True
             self.lam = np.zeros(0, complex)
@@ -112,15 +113,13 @@ class LoopEvaluator:
         self._Ab, self._Q, self._bb, self._cb = Ab, Q, b, c
         self._normA = float(np.linalg.norm(Ab, 1))
         self._beta = int(np.ceil((53 + np.log2(max(n, 2))) / 2))
-        self._Aslices = _slices(Ab, 1, self._beta, EXT_SLICES)
+        self._Aslices = None                        # made on the first refinement
         self._b = (Q.T @ b).astype(complex)
         self._c = c @ Q
         ku = n - 1
         ab = np.zeros((n + 2, n), complex)            # band storage, kl = 1, ku = n - 1
-        rows = np.arange(n)
-        for d in range(-1, n):                     # entry (i, i + d) at ab[n - d, i + d]
-            i = rows[max(0, -d):n - max(d, 0)]
-            ab[ku + 1 - d, i + d] = -H[i, i + d]
+        i, j = np.nonzero(np.triu(np.ones((n, n), bool), -1))
+        ab[ku + 1 + i - j, j] = -H[i, j]               # entry (i, j) at ab[kl + ku + i - j, j]
         self._ab = ab
         self._ku = ku
         lam = ol.eigenvalues
@@ -148,6 +147,9 @@ class LoopEvaluator:
         ``|L|`` is about that times the residues' relative error)."""
         w = np.asarray(w, dtype=float).ravel()
         N = w.size
+        if self.n == 0:
+            out = np.full(N, self.D, complex)
+            return (out, np.ones(N)) if cancellation else out
         out = np.empty(N, complex)
         rho = np.empty(N) if cancellation else None
         with np.errstate(all="ignore"):
@@ -178,6 +180,8 @@ class LoopEvaluator:
     def modal_derivs(self, w, order: int = 1):
         """``(L, L_w, L_ww)`` at real ``w`` (1-D) by the modal sum; ``L_ww``
         only for ``order=2`` (else None).  Derivatives in ``w``, ``s = jw``."""
+        if self.n == 0:
+            return self.exact(w, order)
         s = 1j * np.asarray(w, dtype=float)
         with np.errstate(all="ignore"):
             z = 1.0 / (s[:, None] - self.lam[None, :])
@@ -256,6 +260,8 @@ class LoopEvaluator:
         Q = self._Q
         Xb = Q @ X
         N = w.size
+        if self._Aslices is None:
+            self._Aslices = _slices(self._Ab, 1, self._beta, EXT_SLICES)
         AX = _dot_pre(self._Aslices, np.hstack([Xb.real, Xb.imag]), self._beta)
         ext = AX.dtype
         Xr, Xi = Xb.real.astype(ext), Xb.imag.astype(ext)
@@ -279,6 +285,14 @@ class LoopEvaluator:
         v = complex(self.exact([np.exp(x)], order=0)[0][0])
         return v if np.isfinite(v) else complex(np.inf, 0.0)
 
+    def at_fast(self, x) -> complex:
+        """``L`` at ``w = exp(x)``: the modal sum when it passed its check
+        (for decisions such as a curvature test), else the exact solve."""
+        if not self.modal_ok:
+            return self.at(x)
+        v = complex(self.modal(np.array([np.exp(x)]))[0])
+        return v if np.isfinite(v) else complex(np.inf, 0.0)
+
     def iterate(self, w, order: int = 1):
         """``(L, L_w, L_ww)`` for the Newton iterations: the modal form when
         it passed :meth:`check`, else the exact solve."""
@@ -296,7 +310,11 @@ class LoopEvaluator:
         exact solve (:meth:`check`) on the given grid (``inside``), and every
         point where it could flip a sign the margins decide on (of
         ``Im L``, of ``log |L|``) or exceeds :data:`FLAG_REL` on the given grid
-        is evaluated by the exact solve instead."""
+        is evaluated by the exact solve instead.  Beyond the given grid (a
+        few decades past the fastest pole, ``|L|`` tiny) nothing is flagged,
+        as the frequency-response engine does not check there either; the
+        roots found there are converged on the exact solve
+        (:func:`flixpy.analysis.margins._polish_roots`)."""
         l, rho = self.modal(w, cancellation=True)
         if not (np.all(np.isfinite(l)) and self._finite):
             self.modal_ok = False
@@ -304,8 +322,8 @@ class LoopEvaluator:
         est = MODAL_EPS * rho
         mag = np.abs(l)
         with np.errstate(all="ignore"):
-            flag = ~(est < np.abs(l.imag) / mag) | ~(est < np.abs(np.log(mag))) \
-                | (inside & ~(est <= FLAG_REL))
+            flag = inside & (~(est < np.abs(l.imag) / mag) | ~(est < np.abs(np.log(mag)))
+                             | ~(est <= FLAG_REL))
         flag = np.flatnonzero(flag)
         if flag.size > MAX_EXACT_POINTS:
             self.modal_ok = False

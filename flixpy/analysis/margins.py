@@ -475,21 +475,23 @@ def _wrap180(deg):
 
 def _augment(grid, roots, lo, hi, zeta_max=0.1):
     """Grid plus dense points around lightly damped roots in range."""
-    extra = []
-    for lam in roots:
-        wd = abs(lam.imag)
-        if wd <= 0 or not lo <= wd <= hi:
-            continue
-        sig = abs(lam.real)
-        if sig > zeta_max * abs(lam):
-            continue
-        sig = max(sig, 1e-9 * wd)
-        extra.append(wd + sig * np.sinh(np.linspace(-7.0, 7.0, 81)))
-    if not extra:
+    roots = np.asarray(roots, complex)
+    wd = np.abs(roots.imag)
+    sig = np.abs(roots.real)
+    with np.errstate(invalid="ignore"):
+        keep = (wd > 0) & (lo <= wd) & (wd <= hi) & ~(sig > zeta_max * np.abs(roots))
+    if not keep.any():
         return grid
-    pts = np.concatenate([grid] + extra)
+    wd = wd[keep]
+    sig = np.maximum(sig[keep], 1e-9 * wd)
+    extra = wd[:, None] + sig[:, None] * _SINH_OFFSETS[None, :]
+    pts = np.concatenate([grid, extra.ravel()])
     pts = pts[(pts >= lo) & (pts <= hi)]
     return np.unique(pts)
+
+
+#: Offsets (in half-bandwidths) of the dense points :func:`_augment` adds.
+_SINH_OFFSETS = np.sinh(np.linspace(-7.0, 7.0, 81))
 
 
 def _zeros_siso(A, B, C, D):
@@ -559,7 +561,7 @@ def margins(L: System, omega=None) -> Margins:
         return _margins(L, omega)
 
 
-def _margins(L: System, omega) -> Margins:
+def _margins(L: System, omega, cl_all: Spectrum | None = None) -> Margins:
     if L.n_inputs != 1 or L.n_outputs != 1:
         raise FlixpyError(f"margins need a SISO loop transfer; system '{L.title}' has "
                           f"{L.n_inputs} inputs and {L.n_outputs} outputs "
@@ -578,7 +580,7 @@ def _margins(L: System, omega) -> Margins:
     res.open_loop_on_imag_axis = ol.n_axis
     res.open_loop_unstable_poles = [complex(p) for p in ol.eigenvalues[ol.mask("unstable")]
                                     if p.imag >= 0]
-    cl = _closed_loop(L, res)
+    cl = _closed_loop(L, res, cl_all)
     D = float(L.D[0, 0])
 
     # ---- the frequencies searched
@@ -686,23 +688,23 @@ def _margins(L: System, omega) -> Margins:
     maxima = _gain_maxima(ol, at, x, logmag, lev)
     res.gain_maxima = [GainMaximum(wp, _db(Lp)) for wp, Lp, _ in maxima]
     res.transfer = L
-    _peaks(L, ol, at, maxima, res)
+    _peaks(L, ol, lev.at_fast, maxima, res)
 
     # ---- Nyquist count on the indented contour
     if cl is not None:
-        _nyquist(L, on_axis, ol, cl, res)
+        _nyquist(L, on_axis, ol, cl, res, (grid, l))
 
     # ---- vector margin min |1 + L| and disk margin sup |(1 - L)/(1 + L)|
     d1 = np.abs(1.0 + l)
     k = int(np.argmin(d1))
     xv, vm = _extremum(lev, ((1.0, 1.0, 1.0),), x, k, False,
-                       lambda t: abs(1.0 + at(t)), lambda v: abs(1.0 + v))
+                       lambda t: abs(1.0 + at(t)), lambda v: abs(1.0 + v), l[k])
     res.vector_margin, res.vector_margin_frequency = vm, math.exp(xv)
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.abs((1.0 - l) / (1.0 + l))
     k = int(np.nanargmax(np.where(np.isfinite(f), f, np.inf)))
     xd, fmax = _extremum(lev, ((1.0, 1.0, -1.0), (-1.0, 1.0, 1.0)), x, k, True,
-                         lambda t: _disk_ratio(at(t)), _disk_ratio)
+                         lambda t: _disk_ratio(at(t)), _disk_ratio, l[k])
     wd = math.exp(xd)
     for wend, lend in ((0.0, l0), (math.inf, D)):      # the ends of the axis
         if lend is None:
@@ -816,12 +818,12 @@ def _crossings(lev, kind, x, ks, fgrid, scalar_fun):
     return out
 
 
-def _extremum(lev, terms, x, k, maximize, fun, value):
+def _extremum(lev, terms, x, k, maximize, fun, value, lk):
     """:func:`_refine_extremum` by the vectorized Newton iteration on
     ``sum c log|alpha + beta L|`` (``terms``, see :func:`_ext_fd`); ``fun``
-    is the (exact) value of ``L`` at ``log w`` and ``value(L)`` what is
-    returned; the scalar search where the bracket ``[x[k-1], x[k+1]]``
-    holds no stationary point of the right kind."""
+    is the (exact) value at ``log w``, ``value(L)`` the same of a given ``L``
+    and ``lk`` the grid's ``L`` at ``x[k]``; the scalar search where the
+    bracket ``[x[k-1], x[k+1]]`` holds no stationary point of the right kind."""
     a, b = x[max(k - 1, 0)], x[min(k + 1, x.size - 1)]
     if b <= a:
         return x[k], fun(x[k])
@@ -829,10 +831,10 @@ def _extremum(lev, terms, x, k, maximize, fun, value):
     if not np.isfinite(xs[0]):
         return _refine_extremum(fun, x, k, minimize=not maximize)
     v = value(complex(Ls[0]))
-    fk = fun(x[k])
-    if (v > fk) if maximize else (v < fk):
+    vk = value(complex(lk))
+    if (v >= vk) if maximize else (v <= vk):
         return float(xs[0]), float(v)
-    return float(x[k]), float(fk)
+    return float(x[k]), float(fun(x[k]))
 
 
 def _static(L: System, ol: Spectrum, w_low: float):
@@ -1093,15 +1095,17 @@ def _disk(fmax, wd):
                       math.degrees(2.0 * math.atan(alpha / 2.0)))
 
 
-def _closed_loop(L, res) -> Spectrum | None:
-    """Closed-loop eigenvalues of ``A - B (1 + D)^-1 C``, classified."""
+def _closed_loop(L, res, cl: Spectrum | None = None) -> Spectrum | None:
+    """Closed-loop eigenvalues of ``A - B (1 + D)^-1 C``, classified (``cl``
+    when given: the same closed loop, of all loops closed at once)."""
     A, B, C, D = L.A, L.B, L.C, L.D
     den = 1.0 + float(D[0, 0])
     if abs(den) <= 1e-12:
         res.notes.append("1 + D = 0: the closed loop is not well posed")
         res.closed_loop_stable, res.closed_loop_verdict = False, "not well posed"
         return None
-    cl = spectrum(A - B @ C / den if L.n_states else A, vectors=False)
+    if cl is None:
+        cl = spectrum(A - B @ C / den if L.n_states else A, vectors=False)
     res.closed_loop_eigenvalues = [complex(e) for e in cl.eigenvalues]
     res.closed_loop_unstable = cl.n_unstable
     res.closed_loop_marginal = cl.n_axis
@@ -1115,7 +1119,7 @@ def _closed_loop(L, res) -> Spectrum | None:
 # ---------------------------------------------------------------------------
 # Nyquist count
 
-def _nyquist(L, on_axis, ol: Spectrum, cl: Spectrum, res):
+def _nyquist(L, on_axis, ol: Spectrum, cl: Spectrum, res, sampled=None):
     """Integer Nyquist count ``Z = P - N`` on the indented contour.
 
     The contour runs up the imaginary axis, around every open-loop pole on
@@ -1215,7 +1219,19 @@ def _nyquist(L, on_axis, ol: Spectrum, cl: Spectrum, res):
             continue
         pts = np.geomspace(p, q, max(int(40 * math.log10(q / p)) + 2, 3))
         pts = _augment(pts, light, p, q, zeta_max=0.5)
-        dphi += _track_w(on_axis, pts)
+        known = None
+        if sampled is not None:
+            # the search grid's values where it covers the piece (it is denser
+            # there); the refinement below resolves any larger step
+            gw, gl = sampled
+            cover = np.flatnonzero((gw > p) & (gw < q))
+            if cover.size:
+                gin = gw[cover]
+                new = pts[(pts < gin[0]) | (pts > gin[-1])]
+                order = np.argsort(np.concatenate([new, gin]), kind="stable")
+                pts = np.concatenate([new, gin])[order]
+                known = np.concatenate([on_axis(new), gl[cover]])[order]
+        dphi += _track_w(on_axis, pts, known)
     tail = abs(1.0 + complex(on_axis(np.array([w_top]))[0]) - (1.0 + float(L.D[0, 0])))
     if tail > 0.05 * abs(1.0 + float(L.D[0, 0])):
         res.notes.append(f"Nyquist: 1 + L has not settled at {w_top:.3g} rad/s")
@@ -1250,16 +1266,16 @@ def _track(fun, t0, t1, npts, max_rounds=30):
     return float(ph[-1] - ph[0])
 
 
-def _track_w(on_axis, w):
+def _track_w(on_axis, w, known=None):
     """Argument change of 1 + L(jw) along the axis points w (refined);
-    ``on_axis(w)`` is ``L(jw)``."""
+    ``on_axis(w)`` is ``L(jw)``, ``known`` its values at ``w`` if at hand."""
     def fun(ws):
         return 1.0 + on_axis(np.asarray(ws, float))
 
     if w[0] == 0.0:
         return _track(fun, w[0], w[-1], w.size)
     t = np.log(w)
-    f = fun(w)
+    f = fun(w) if known is None else 1.0 + known
     for _ in range(30):
         ph = np.unwrap(np.angle(f))
         big = np.flatnonzero(np.abs(np.diff(ph)) > 0.5)
@@ -1283,6 +1299,11 @@ def _track_w(on_axis, w):
 
 #: Newton iterations before a bracket is given up to the scalar search.
 NEWTON_ITERATIONS = 60
+#: Newton steps on the exact solve that polish a root, at most.
+POLISH_STEPS = 3
+#: The iteration on the modal form stops at this step (relative, in log w):
+#: the polish on the exact solve converges from there in one step.
+NEWTON_TOL = 1e-11
 
 
 def _cross_fd(kind, L, Lw, w):
@@ -1348,7 +1369,7 @@ def _newton_roots(ev, kind, a, b):
         bad = ~((xn > a[i]) & (xn < b[i]))
         xn = np.where(bad, 0.5 * (a[i] + b[i]), xn)
         step = np.abs(xn - xc[i])
-        tol = 4 * _EPS * np.maximum(np.abs(xc[i]), 1.0)
+        tol = NEWTON_TOL * np.maximum(np.abs(xc[i]), 1.0)
         done = zero | ((step <= tol) & ~bad) | (b[i] - a[i] <= tol)
         xc[i] = np.where(zero, xc[i], xn)
         live[i[done]] = False
@@ -1357,19 +1378,33 @@ def _newton_roots(ev, kind, a, b):
 
 
 def _polish_roots(ev, kind, x, a, b):
-    """One Newton step of the roots ``x`` on the exact solve (kept in
-    ``[a, b]``), then ``(x, L, L_w)`` there by the exact solve."""
-    w = np.exp(x)
-    L, Lw, _ = ev.exact(w)
-    f, d = _cross_fd(kind, L, Lw, w)
-    with np.errstate(all="ignore"):
-        xn = x - f / d
-    ok = np.isfinite(xn) & (xn >= a) & (xn <= b) & (f != 0)
-    if ok.any():
-        x = np.where(ok, xn, x)
-        L2, Lw2, _ = ev.exact(np.exp(x[ok]))
-        L, Lw = L.copy(), Lw.copy()
-        L[ok], Lw[ok] = L2, Lw2
+    """Newton steps of the roots ``x`` on the exact solve (within a bracket
+    width of ``[a, b]``) until the step is below rounding, at most
+    :data:`POLISH_STEPS`; returns ``(x, L, L_w)`` there, the values from the
+    exact ones at the last point evaluated by their Taylor series (the last
+    step is of the order of rounding, its square terms are far below it)."""
+    lo, hi = a - (b - a), b + (b - a)
+    x = np.array(x, float)
+    L = np.zeros(x.size, complex)
+    Lw = np.zeros(x.size, complex)
+    todo = np.arange(x.size)
+    for _ in range(POLISH_STEPS):
+        w = np.exp(x[todo])
+        Lt, Lwt, Lwwt = ev.exact(w, order=2)
+        f, d = _cross_fd(kind, Lt, Lwt, w)
+        with np.errstate(all="ignore"):
+            xn = x[todo] - f / d
+        ok = np.isfinite(xn) & (xn >= lo[todo]) & (xn <= hi[todo]) & (f != 0)
+        xn = np.where(ok, xn, x[todo])
+        dw = np.exp(xn) - w
+        L[todo] = Lt + dw * (Lwt + 0.5 * dw * Lwwt)
+        Lw[todo] = Lwt + dw * Lwwt
+        step = np.abs(xn - x[todo])
+        x[todo] = xn
+        # quadratic convergence: after a step below 1e-7 the next is below rounding
+        todo = todo[step > 1e-7 * np.maximum(np.abs(xn), 1.0)]
+        if todo.size == 0:
+            break
     return x, L, Lw
 
 
@@ -1409,11 +1444,12 @@ def _newton_extrema(ev, terms, a, b, x0, maximize):
         bad = ~((xn > a[i]) & (xn < b[i]) & (h > 0))
         xn = np.where(bad, 0.5 * (a[i] + b[i]), xn)
         step = np.abs(xn - xc[i])
-        tol = 4 * _EPS * np.maximum(np.abs(xc[i]), 1.0)
+        tol = NEWTON_TOL * np.maximum(np.abs(xc[i]), 1.0)
         done = zero | ((step <= tol) & ~bad) | (b[i] - a[i] <= tol)
         xc[i] = np.where(zero, xc[i], xn)
         live[i[done]] = False
-    # polish: one Newton step on the exact solve
+    # polish: one Newton step on the exact solve, the values there by the
+    # Taylor series of the exact ones (see _polish_roots)
     w = np.exp(xc)
     L, Lw, Lww = ev.exact(w, order=2)
     f, g, h = _ext_fd(terms, L, Lw, Lww, w)
@@ -1421,7 +1457,8 @@ def _newton_extrema(ev, terms, a, b, x0, maximize):
         xn = xc - g / h
     ok = np.isfinite(xn) & (xn >= a) & (xn <= b) & (sgn * h > 0) & (g != 0)
     if ok.any():
-        L2 = ev.exact(np.exp(xn[ok]), order=0)[0]
+        dw = np.exp(xn[ok]) - w[ok]
+        L2 = L[ok] + dw * (Lw[ok] + 0.5 * dw * Lww[ok])
         f2 = _ext_fd(terms, L2, np.zeros_like(L2), np.zeros_like(L2), np.exp(xn[ok]))[0]
         better = (f2 >= f[ok]) if maximize else (f2 <= f[ok])
         j = np.flatnonzero(ok)[better]
@@ -1453,7 +1490,8 @@ def loop_margins(open_loop_system: System, loop, closure_sign: float = +1,
     """
     i = loop_index(open_loop_system, loop)
     L = loop_transfer(open_loop_system, i + 1, closure_sign)
-    res = margins(L, omega)
+    with one_blas_thread():
+        res = _margins(L, omega, _all_closed(open_loop_system, closure_sign))
     res.title = open_loop_system.title
     res.loop = i + 1
     res.loop_name = open_loop_system.inputs[i]
@@ -1461,3 +1499,34 @@ def loop_margins(open_loop_system: System, loop, closure_sign: float = +1,
         res.axis = {v: k for k, v in AXIS_LOOPS.items()}[i + 1]
     res.closure_sign = int(closure_sign)
     return res
+
+
+#: The last :func:`_all_closed` result: ``(key, Spectrum)``.
+_ALL_CLOSED = [None, None]
+
+
+def _all_closed(system: System, closure_sign) -> Spectrum | None:
+    """Spectrum of ``A + s B (I - s D)^-1 C``: every loop closed at once.
+
+    Closing the one open loop of any loop transfer gives this same matrix, so
+    the loops of one system share its eigen-decomposition (kept for the last
+    system seen, compared by value).  None when ``I - s D`` is singular
+    (each loop then decides for itself) or the system has no states.
+    """
+    if system.n_states == 0:
+        return None
+    s = float(closure_sign)
+    key = (s, system.A.tobytes(), system.B.tobytes(), system.C.tobytes(), system.D.tobytes())
+    last_key, last = _ALL_CLOSED
+    if last_key == key:
+        return last
+    M = np.eye(system.n_inputs) - s * system.D
+    try:
+        if np.linalg.cond(M) > 1e12:
+            return None
+        K = np.linalg.solve(M, system.C)
+    except np.linalg.LinAlgError:
+        return None
+    cl = spectrum(system.A + s * system.B @ K, vectors=False)
+    _ALL_CLOSED[:] = [key, cl]
+    return cl
