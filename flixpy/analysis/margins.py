@@ -818,13 +818,35 @@ def _crossings(lev, kind, x, ks, fgrid, scalar_fun):
     return out
 
 
+#: A refined extremum is kept unless it is worse than the grid point by more
+#: than this (relative; the grid's values carry the modal form's error).
+GRID_VALUE_TOL = 1e-9
+#: Grid points closer than this in ``log w`` (the dense points that
+#: :func:`_augment` puts around a root on the imaginary axis are ~1e-6 apart)
+#: do not bound an extremum's bracket.
+BRACKET_GAP = 1e-5
+
+
+def _bracket(x, k):
+    """``(x[i], x[j])``, the grid neighbours of the extremum at ``x[k]``,
+    passing over points within :data:`BRACKET_GAP` of it: which of two nearly
+    equal points is the grid's extremum is decided by rounding."""
+    i = max(k - 1, 0)
+    while i > 0 and x[k] - x[i] < BRACKET_GAP:
+        i -= 1
+    j = min(k + 1, x.size - 1)
+    while j < x.size - 1 and x[j] - x[k] < BRACKET_GAP:
+        j += 1
+    return x[i], x[j]
+
+
 def _extremum(lev, terms, x, k, maximize, fun, value, lk):
     """:func:`_refine_extremum` by the vectorized Newton iteration on
     ``sum c log|alpha + beta L|`` (``terms``, see :func:`_ext_fd`); ``fun``
     is the (exact) value at ``log w``, ``value(L)`` the same of a given ``L``
     and ``lk`` the grid's ``L`` at ``x[k]``; the scalar search where the
     bracket ``[x[k-1], x[k+1]]`` holds no stationary point of the right kind."""
-    a, b = x[max(k - 1, 0)], x[min(k + 1, x.size - 1)]
+    a, b = _bracket(x, k)
     if b <= a:
         return x[k], fun(x[k])
     xs, _, Ls = _newton_extrema(lev, terms, [a], [b], [x[k]], maximize)
@@ -832,7 +854,8 @@ def _extremum(lev, terms, x, k, maximize, fun, value, lk):
         return _refine_extremum(fun, x, k, minimize=not maximize)
     v = value(complex(Ls[0]))
     vk = value(complex(lk))
-    if (v >= vk) if maximize else (v <= vk):
+    tol = GRID_VALUE_TOL * abs(vk)                 # (the grid's values are the modal form's)
+    if (v >= vk - tol) if maximize else (v <= vk + tol):
         return float(xs[0]), float(v)
     return float(x[k]), float(fun(x[k]))
 
@@ -924,8 +947,8 @@ def _gain_maxima(ol: Spectrum, at, x, logmag, lev=None) -> list:
     if lev is not None and ks:
         # all at once: vectorized Newton on d log|L| / d log w = 0, exact polish
         kk = np.array(ks, int)
-        xs, fs, Ls = _newton_extrema(lev, ((1.0, 0.0, 1.0),), x[kk - 1], x[kk + 1], x[kk],
-                                     True)
+        lr = np.array([_bracket(x, k) for k in ks])
+        xs, fs, Ls = _newton_extrema(lev, ((1.0, 0.0, 1.0),), lr[:, 0], lr[:, 1], x[kk], True)
         found = {int(k): (float(xp), float(fp), complex(Lp))
                  for k, xp, fp, Lp in zip(kk, xs, fs, Ls) if np.isfinite(xp)}
     for k in ks:
@@ -935,7 +958,7 @@ def _gain_maxima(ol: Spectrum, at, x, logmag, lev=None) -> list:
             continue
         if k in found:
             xp, fp, Lp = found[k]
-            if fp < logmag[k]:
+            if fp < logmag[k] - GRID_VALUE_TOL:       # (the grid's values are the modal form's)
                 xp, Lp = x[k], at(x[k])
             out.append((math.exp(xp), Lp, None))
             continue
@@ -1416,6 +1439,7 @@ def _newton_extrema(ev, terms, a, b, x0, maximize):
     solve, NaN where ``f'`` does not change sign as required over ``[a, b]``."""
     a, b, x0 = np.array(a, float), np.array(b, float), np.array(x0, float)
     sgn = -1.0 if maximize else 1.0            # f' goes from sgn*(-) to sgn*(+)
+    a0, b0 = a.copy(), b.copy()
     out_x = np.full(a.size, np.nan)
     out_f = np.full(a.size, np.nan)
     out_L = np.full(a.size, np.nan, complex)
@@ -1427,6 +1451,7 @@ def _newton_extrema(ev, terms, a, b, x0, maximize):
     ga, gb = sgn * gab[:a.size], sgn * gab[a.size:]
     act = np.flatnonzero((ga < 0) & (gb > 0))
     a, b, xc = a[act], b[act], np.clip(x0[act], a[act], b[act])
+    a0, b0 = a0[act], b0[act]
     live = np.ones(act.size, bool)
     for _ in range(NEWTON_ITERATIONS):
         i = np.flatnonzero(live)
@@ -1455,7 +1480,7 @@ def _newton_extrema(ev, terms, a, b, x0, maximize):
     f, g, h = _ext_fd(terms, L, Lw, Lww, w)
     with np.errstate(all="ignore"):
         xn = xc - g / h
-    ok = np.isfinite(xn) & (xn >= a) & (xn <= b) & (sgn * h > 0) & (g != 0)
+    ok = np.isfinite(xn) & (xn >= a0) & (xn <= b0) & (sgn * h > 0) & (g != 0)
     if ok.any():
         dw = np.exp(xn[ok]) - w[ok]
         L2 = L[ok] + dw * (Lw[ok] + 0.5 * dw * Lww[ok])
