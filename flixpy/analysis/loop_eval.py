@@ -62,6 +62,8 @@ FLAG_REL = 1e-4
 REFINE_EST = 1e-10
 #: Slices of the error-free splitting of ``A_b`` for the extended-precision residual.
 EXT_SLICES = 4
+#: Relative step of the central differences on the fallback engine.
+FD_STEP = 1e-4
 #: When more grid points than this need the exact solve, the modal form is not used.
 MAX_EXACT_POINTS = 64
 
@@ -98,6 +100,9 @@ class LoopEvaluator:
         self.modal_ok = False
         self.check_error = np.inf
         self._finite = True
+        #: A :class:`flixpy.analysis.freq.FrequencyEvaluator` of L for the
+        #: iterations when the modal form failed its check (set by the margins).
+        self.fallback = None
         if n == 0:
             self.modal_ok = True
             self.lam = np.zeros(0, complex)
@@ -287,17 +292,32 @@ class LoopEvaluator:
 
     def at_fast(self, x) -> complex:
         """``L`` at ``w = exp(x)``: the modal sum when it passed its check
-        (for decisions such as a curvature test), else the exact solve."""
+        (for decisions such as a curvature test), else the fallback engine,
+        else the exact solve."""
         if not self.modal_ok:
-            return self.at(x)
+            if self.fallback is None:
+                return self.at(x)
+            v = complex(self.fallback(np.array([np.exp(x)]), check=False)[0, 0, 0])
+            return v if np.isfinite(v) else complex(np.inf, 0.0)
         v = complex(self.modal(np.array([np.exp(x)]))[0])
         return v if np.isfinite(v) else complex(np.inf, 0.0)
 
     def iterate(self, w, order: int = 1):
         """``(L, L_w, L_ww)`` for the Newton iterations: the modal form when
-        it passed :meth:`check`, else the exact solve."""
+        it passed :meth:`check`; else the frequency-response engine
+        :attr:`fallback` (set by the margins) with central differences
+        (step :data:`FD_STEP` relative: derivatives to ~1e-6, enough for
+        Newton's steps, which the exact polish ends); else the exact solve."""
         if self.modal_ok:
             return self.modal_derivs(w, order)
+        if self.fallback is not None:
+            w = np.asarray(w, dtype=float)
+            h = FD_STEP * w
+            G = self.fallback(np.concatenate([w - h, w, w + h]), check=False)[:, 0, 0]
+            Lm, L, Lp = np.split(G, 3)
+            Lw = (Lp - Lm) / (2.0 * h)
+            Lww = (Lp - 2.0 * L + Lm) / (h * h) if order >= 2 else None
+            return L, Lw, Lww
         return self.exact(w, order)
 
     # ------------------------------------------------------------------

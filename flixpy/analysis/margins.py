@@ -684,6 +684,8 @@ def _margins(L: System, omega, cl_all: Spectrum | None = None) -> Margins:
             res.notes.append("frequency response used the Schur fallback "
                              f"(check deviation {ev.info.check_error:.2g})")
 
+        lev.fallback = ev
+
         def on_axis(ws):
             return ev(np.asarray(ws, float), check=False)[:, 0, 0]
     res.response = (grid[inside], l[inside])
