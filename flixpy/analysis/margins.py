@@ -30,9 +30,16 @@ MATLAB's ``allmargin``, over the whole frequency axis ``0 <= w <= inf``:
 
 Crossings are bracketed on a frequency grid (the given grid, extended to two
 decades beyond the slowest and fastest pole, dense around lightly damped
-poles and zeros) and refined on the exact response (``brentq`` in ``log w``),
-peaks with a bounded scalar optimizer, so the values do not depend on the
-grid spacing.  Frequencies are in rad/s, phases in degrees, gains as ratios
+poles and zeros) evaluated by the modal form of one eigen-decomposition of
+the balanced state matrix (:class:`flixpy.analysis.loop_eval.LoopEvaluator`,
+checked against an exact Hessenberg solve; where the check fails, by
+:class:`flixpy.analysis.freq.FrequencyEvaluator`).  Every crossing, peak and
+extremum is then refined for all brackets at once by a safeguarded Newton
+iteration in ``log w`` on that form and polished by Newton steps on the exact
+solve (refined in extended precision where it cancels), whose values are
+reported, so the values do not depend on the grid spacing; a bracket where
+the iteration finds nothing goes to the scalar search (``brentq``,
+``minimize_scalar``) on the exact solve.  Frequencies are in rad/s, phases in degrees, gains as ratios
 and in dB (``20 log10``), delays in seconds.  See docs/analysis.md.
 """
 
@@ -979,7 +986,9 @@ def _static(L: System, ol: Spectrum, w_low: float):
 
 
 def _gain_maxima(ol: Spectrum, at, x, logmag, lev=None) -> list:
-    """Every local maximum of |L| on the grid, refined on the exact response.
+    """Every local maximum of |L| on the grid, refined on the exact response
+    (all at once by :func:`_newton_extrema` when ``lev`` is given; the bounded
+    scalar search below where that finds no maximum in the bracket).
 
     A maximum found between grid points ``x[k-1]`` and ``x[k+1]`` (``log w``)
     is refined by a bounded scalar search of ``|L(jw)|`` there (kept at the
