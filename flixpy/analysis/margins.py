@@ -1408,8 +1408,11 @@ def _track_w(on_axis, w, known=None):
 
 #: Newton iterations before a bracket is given up to the scalar search.
 NEWTON_ITERATIONS = 60
-#: Newton steps on the exact solve that polish a root, at most.
-POLISH_STEPS = 3
+#: Newton steps on the exact solve that polish a root or an extremum, at most,
+#: and the step (relative, in log w) below which the polish stops: the values
+#: are carried over that last step by their Taylor series.
+POLISH_STEPS = 4
+POLISH_TOL = 1e-12
 #: The iteration on the modal form stops at this step (relative, in log w):
 #: the polish on the exact solve converges from there in one step.
 NEWTON_TOL = 1e-11
@@ -1510,10 +1513,11 @@ def _polish_roots(ev, kind, x, a, b):
         Lw[todo] = Lwt + dw * Lwwt
         step = np.abs(xn - x[todo])
         x[todo] = xn
-        # quadratic convergence: after a step below 1e-7 the next is below rounding
-        todo = todo[step > 1e-7 * np.maximum(np.abs(xn), 1.0)]
+        todo = todo[step > POLISH_TOL * np.maximum(np.abs(xn), 1.0)]
         if todo.size == 0:
             break
+    if todo.size:                     # not converged: the exact values where it stopped
+        L[todo], Lw[todo], _ = ev.exact(np.exp(x[todo]))
     return x, L, Lw
 
 
@@ -1559,21 +1563,38 @@ def _newton_extrema(ev, terms, a, b, x0, maximize):
         done = zero | ((step <= tol) & ~bad) | (b[i] - a[i] <= tol)
         xc[i] = np.where(zero, xc[i], xn)
         live[i[done]] = False
-    # polish: one Newton step on the exact solve, the values there by the
-    # Taylor series of the exact ones (see _polish_roots)
-    w = np.exp(xc)
-    L, Lw, Lww = ev.exact(w, order=2)
-    f, g, h = _ext_fd(terms, L, Lw, Lww, w)
-    with np.errstate(all="ignore"):
-        xn = xc - g / h
-    ok = np.isfinite(xn) & (xn >= a0) & (xn <= b0) & (sgn * h > 0) & (g != 0)
-    if ok.any():
-        dw = np.exp(xn[ok]) - w[ok]
-        L2 = L[ok] + dw * (Lw[ok] + 0.5 * dw * Lww[ok])
-        f2 = _ext_fd(terms, L2, np.zeros_like(L2), np.zeros_like(L2), np.exp(xn[ok]))[0]
-        better = (f2 >= f[ok]) if maximize else (f2 <= f[ok])
-        j = np.flatnonzero(ok)[better]
-        xc[j], f[j], L[j] = xn[ok][better], f2[better], L2[better]
+    # polish: Newton steps on the exact solve (within the bracket) until the
+    # step is below rounding; the values at the last step by the Taylor series
+    # of the exact ones (see _polish_roots)
+    f = np.zeros(xc.size)
+    L = np.zeros(xc.size, complex)
+    todo = np.arange(xc.size)
+    for _ in range(POLISH_STEPS):
+        w = np.exp(xc[todo])
+        Lt, Lwt, Lwwt = ev.exact(w, order=2)
+        ft, g, h = _ext_fd(terms, Lt, Lwt, Lwwt, w)
+        with np.errstate(all="ignore"):
+            xn = xc[todo] - g / h
+        ok = np.isfinite(xn) & (xn >= a0[todo]) & (xn <= b0[todo]) & (sgn * h > 0) & (g != 0)
+        xn = np.where(ok, xn, xc[todo])
+        dw = np.exp(xn) - w
+        L2 = Lt + dw * (Lwt + 0.5 * dw * Lwwt)
+        f2 = _ext_fd(terms, L2, np.zeros_like(L2), np.zeros_like(L2), np.exp(xn))[0]
+        step = np.abs(xn - xc[todo])
+        small = step <= POLISH_TOL * np.maximum(np.abs(xn), 1.0)
+        # a last (tiny) step is taken when it does not make f worse
+        better = (f2 >= ft) if maximize else (f2 <= ft)
+        take = ok & (better | ~small)
+        xc[todo] = np.where(take, xn, xc[todo])
+        L[todo] = np.where(take, L2, Lt)
+        f[todo] = np.where(take, f2, ft)
+        todo = todo[~small & ok]
+        if todo.size == 0:
+            break
+    if todo.size:                     # not converged: the exact values where it stopped
+        Lt = ev.exact(np.exp(xc[todo]), order=0)[0]
+        L[todo] = Lt
+        f[todo] = _ext_fd(terms, Lt, np.zeros_like(Lt), np.zeros_like(Lt), np.exp(xc[todo]))[0]
     out_x[act], out_f[act], out_L[act] = xc, f, L
     return out_x, out_f, out_L
 
