@@ -59,7 +59,11 @@ def test_tune_finds_the_optimum_from_several_starts(method):
         cond = Condition(spec.inputs[0], spec, None)
         K, z, p = (q.from_unit(u) for q, u in zip(cond.params, start.u))
         assert z == pytest.approx(Z_BEST, abs=2e-3) and p == pytest.approx(P_BEST, abs=2e-2)
-        assert -K == pytest.approx(K_BEST, rel=0.01)
+        # PM is flat in K (0.006 deg lower 2.5 % away from K_BEST): COBYLA's tol 1e-3 stops
+        # anywhere in that valley, decided by the last bits of the objective (the margins
+        # engine of issue 24 agrees with the old one to 1e-15 here and cobyla ended at
+        # K = 3.08), so K within 3 % and the PM within 0.05 deg below
+        assert -K == pytest.approx(K_BEST, rel=0.03)
         assert pm_control(-K, z, p) == pytest.approx(PM_BEST, abs=0.05)
     # the design written (rounded to 4 digits) and its margin as the tuner reports it
     K, z, p = r.x_after
