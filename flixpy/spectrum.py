@@ -13,26 +13,34 @@ Algorithm
 1. Balance: ``Ab = T^-1 A T`` (LAPACK ``dgebal``, a permutation and a
    powers-of-two scaling, an exact similarity).
 2. Eigenvalues ``l_i`` of ``Ab`` with right and left eigenvectors ``x_i``,
-   ``y_i`` (LAPACK ``dgeev``).
-3. Condition number ``kappa_i = |x_i| |y_i| / |y_i^H x_i|`` (Wilkinson): a
-   perturbation ``E`` of ``Ab`` moves ``l_i`` by at most
-   ``kappa_i |E| + O(|E|^2)``.
-4. Uncertainty radius ``r_i = TOL_FACTOR * kappa_i * eps * |Ab|_F``: the
-   eigensolver is backward stable (the computed eigenvalues are exact for
-   ``Ab + E`` with ``|E|`` a small multiple of ``eps |Ab|``), so ``r_i`` bounds
-   the error of ``l_i``.  For a defective eigenvalue (a Jordan block of size
-   m, e.g. the rigid-body double integrator) the computed eigenvectors are
-   nearly parallel, ``kappa_i`` is huge, and ``kappa_i |E|`` is about ``1/m``
-   of the actual scatter; ``TOL_FACTOR = 10`` covers blocks up to size ten.
-   When the computed eigenvectors of a repeated eigenvalue are exactly
-   parallel (``kappa_i eps > 1e-3``: an exactly defective matrix whose block
-   did not split, e.g. ``[[-2, -1], [1, 0]]``), the first-order bound is
-   meaningless; the eigenvalues of ``Ab + E`` with a fixed random
-   ``|E|_F = eps |Ab|_F`` (within the solver's own backward error) are used
-   instead: the block splits by its true sensitivity.
-5. Classes: ``"origin"`` when ``|l_i| <= r_i``; ``"axis"`` (imaginary axis,
-   away from the origin) when ``|Re l_i| <= r_i``; ``"unstable"`` when
-   ``Re l_i > r_i``; ``"stable"`` when ``Re l_i < -r_i``.
+   ``y_i`` (LAPACK ``dgeev``), and their condition numbers
+   ``kappa_i = |x_i| |y_i| / |y_i^H x_i|`` (Wilkinson).
+3. A simple eigenvalue gets the first-order radius
+   ``r_i = TOL_FACTOR * kappa_i * eps * |Ab|_F``: the eigensolver is backward
+   stable (exact for ``Ab + E``, ``|E|`` a small multiple of ``eps |Ab|``) and
+   ``|dl_i| <= kappa_i |E| + O(|E|^2)``; ``TOL_FACTOR = 10`` covers the
+   backward error (``BACKWARD_ERROR = 2``) and the neglected second order.
+4. Eigenvalues whose disks overlap form a *cluster* (a defective eigenvalue:
+   its computed copies have nearly parallel eigenvectors and huge
+   ``kappa_i``; the rigid-body double integrator; repeated poles of identical
+   engines), merged closest pair first.  A cluster gets its own bound, valid
+   for every perturbation ``|E|_F <= eta = BACKWARD_ERROR eps |Ab|_F``: the
+   complex Schur form is reordered to ``[[T11, T12], [0, T22]]`` with the
+   cluster in ``T11``; the block Bauer-Fike step ``X = [[I, R], [0, I]]``
+   (``R`` from ``ztrsen``'s condition ``s``) turns ``E`` into ``F`` on
+   ``diag(T11, T22)``, ``|F| <= kappa(X) eta``; inside ``T11`` circles on
+   which ``sigma_min(zI - T11) > |F|`` (``|det| / |adj|`` bounded on the
+   circle) enclose groups of the cluster, each holding exactly as many
+   eigenvalues of ``A`` as computed ones; and ``T22`` must stay away from
+   them.  A cluster that cannot be isolated merges with the next.  For a
+   Jordan block of size k and scale ``s`` the radius is about
+   ``(eta s^(k-1))^(1/k)``, the distance its eigenvalue really moves.
+5. Classes, decided per connected union of disks ``|z - l_i| <= r_i`` (such
+   a union off the imaginary axis lies in one half-plane and holds as many
+   eigenvalues of ``A`` as computed ones): ``"unstable"`` or ``"stable"`` by
+   its side when no disk of it reaches the imaginary axis; otherwise
+   ``"axis"`` (undecided: on or too near the axis to tell), and ``"origin"``
+   for an eigenvalue whose own disk holds 0.
 
 Verdict: *unstable* when any eigenvalue is unstable, *marginal* when none is
 but one lies on the imaginary axis away from the origin (an undamped
@@ -53,16 +61,23 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.csgraph
+from scipy.linalg.lapack import ztrsen, ztrsen_lwork, ztrtri
 
 from .errors import FlixpyError
 
-__all__ = ["spectrum", "Spectrum", "TOL_FACTOR", "STATE_CLASSES", "state_class", "balance"]
+__all__ = ["spectrum", "Spectrum", "TOL_FACTOR", "BACKWARD_ERROR", "STATE_CLASSES", "state_class", "balance"]
 
 _EPS = np.finfo(float).eps
 #: Multiple of ``kappa_i eps |Ab|_F`` taken as the uncertainty of eigenvalue i.
 TOL_FACTOR = 10.0
-#: ``kappa eps`` above this means an exactly defective block that did not split.
-KAPPA_EPS_MAX = 1e-3
+#: ``|E|_F <= BACKWARD_ERROR eps |Ab|_F`` is taken as the backward error of the
+#: Schur form (LAPACK's own error bounds take ``eps |A|``); the cluster bounds
+#: hold for any perturbation of that size.
+BACKWARD_ERROR = 2.0
+#: A cluster of more eigenvalues than this is bounded as one group.
+MAX_GROUPED = 12
 
 #: (class, pattern) tried in order on a state label (case-insensitive).
 STATE_CLASSES = (
@@ -103,7 +118,9 @@ class Spectrum:
     eigenvalues : ndarray of complex, shape (n,)
         Sorted by real part, then imaginary part.
     radius : ndarray of float
-        Uncertainty radius ``r_i`` of each eigenvalue (see module docstring).
+        Error bound ``r_i`` of each eigenvalue: the true eigenvalue lies in a
+        disk ``|z - l_j| <= r_j`` of the connected union holding ``l_i`` (see
+        the module docstring; a member of a cluster gets the cluster's bound).
     condition : ndarray of float
         Eigenvalue condition numbers ``kappa_i`` (of the balanced matrix).
     kind : ndarray of str
@@ -232,6 +249,336 @@ def balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return scipy.linalg.matrix_balance(A, permute=True, scale=True, separate=False)
 
 
+def _henrici(eta: float, u: float, k: int) -> float:
+    """Radius ``rho`` within which every eigenvalue of ``T11 + F`` lies of an
+    eigenvalue of ``T11`` (Henrici): ``T11`` is k x k upper triangular with
+    strictly upper part of norm ``u``, ``|F| <= eta``.
+
+    For ``d = min_i |z - t_ii| > 0``, ``(zI - T11)^-1 = sum_{j<k} ((zI - D)^-1 N)^j
+    (zI - D)^-1`` (``N`` nilpotent), so ``|(zI - T11)^-1| <= sum_{j<k} u^j / d^(j+1)``;
+    an eigenvalue z of ``T11 + F`` has ``|(zI - T11)^-1| >= 1 / eta``, hence
+    ``d <= rho``, the root of ``eta sum_{j<k} u^j / rho^(j+1) = 1``.  For a Jordan
+    block (``u`` about the block's scale ``s``) ``rho ~ (eta s^(k-1))^(1/k)``.
+    Solved by bisection in logarithms (k may be large, ``u^j`` overflow).
+    """
+    if eta <= 0.0:
+        return 0.0
+    if u <= 0.0 or k == 1:
+        return eta
+    j = np.arange(k)
+    logs = np.log(eta) + j * np.log(u)
+    excess = lambda logd: np.logaddexp.reduce(logs - (j + 1) * logd)   # noqa: E731, log of sum
+    lo = np.log(eta)                                     # the j = 0 term alone is 1: sum >= 1
+    hi = float(np.max((np.log(k) + logs) / (j + 1)))     # every term <= 1/k: sum <= 1
+    for _ in range(200):
+        if hi - lo < 1e-13:
+            break
+        mid = 0.5 * (lo + hi)
+        if excess(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return float(np.exp(hi))
+
+
+def _circle_holds(N: np.ndarray, inside: np.ndarray, R: np.ndarray, eta: float) -> np.ndarray:
+    """For each radius in ``R``: whether no eigenvalue of ``N + F``
+    (``|F| <= eta``) lies on the circle ``|w| = R``, for ``N`` upper triangular
+    whose diagonal entries marked ``inside`` lie inside the circle and the
+    others outside.
+
+    ``w`` is an eigenvalue of ``N + F`` only if ``sigma_min(wI - N) <= eta``, and
+    ``sigma_min(M) = |det M| / |adj M|_2``.  On the circle
+    ``|det(wI - N)| >= prod_l |R - |n_ll||``; ``|adj(wI - N)|`` is bounded by
+    the smaller of two bounds: expanding it over chains of the strictly upper
+    part ``U`` gives, entry by entry, ``|adj(wI - N)| <= det(P) (P - |U|)^-1``
+    with ``P = diag(R + |n_ll|)``; and ``|adj(wI - N)| <= sum_p R^(k-1-p) |B_p|``
+    with the Faddeev-LeVerrier matrices ``B_p``.
+    """
+    a = np.abs(np.diag(N))
+    gap = np.where(inside[None, :], R[:, None] - a[None, :], a[None, :] - R[:, None])
+    P = R[:, None] + a[None, :]
+    ok = np.all(gap > 0.0, axis=1)
+    k = a.size
+    M = np.zeros((R.size, k, k))
+    M[:, np.arange(k), np.arange(k)] = P
+    M -= np.abs(np.triu(N, 1))[None, :, :]
+    # Faddeev-LeVerrier: adj(wI - N) = sum_p w^(k-1-p) B_p, B_0 = I,
+    # B_p = N B_(p-1) + c_p I, c_p = -tr(N B_(p-1)) / p; it sees cancellation
+    # (B_p ~ 0 for p >= 2 when N is nearly nilpotent of index 2, as for
+    # repeated 2-blocks), which the chains do not.  Rounding is allowed for.
+    logb = np.full(k, np.inf)                  # no second bound for a large cluster
+    if k <= MAX_GROUPED:
+        logb[0] = 0.5 * np.log(k)
+        B = np.eye(k, dtype=complex)
+        lognN = np.log(max(float(np.linalg.norm(N, "fro")), 1e-300))
+        for p in range(1, k):
+            NB = N @ B
+            B = NB - (np.trace(NB) / p) * np.eye(k)
+            with np.errstate(divide="ignore"):
+                logb[p] = np.logaddexp(np.log(np.linalg.norm(B, "fro")),
+                                       np.log(4.0 * k * (p + 1) * _EPS) + p * lognN)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        chains = np.sum(np.log(P), axis=1) + np.log(np.linalg.norm(np.linalg.inv(M), axis=(1, 2)))
+        faddeev = np.logaddexp.reduce(logb[None, :] + (k - 1 - np.arange(k))[None, :]
+                                      * np.log(R)[:, None], axis=1)
+        lhs = np.sum(np.log(np.where(gap > 0.0, gap, 1.0)), axis=1)
+        return ok & (lhs > np.log(eta) + np.minimum(chains, faddeev))
+
+
+def _group_disk(N: np.ndarray, inside: np.ndarray, eta: float):
+    """Smallest radius R (of a geometric grid) for which :func:`_circle_holds`,
+    or None: then the disk ``|w| < R`` holds exactly the eigenvalues of ``N + F``
+    that continue those inside (continuity in ``t F``, ``0 <= t <= 1``)."""
+    a = np.abs(np.diag(N))
+    lo = max(float(a[inside].max()), eta) * (1.0 + 1e-9)
+    hi = float(a[~inside].min()) * (1.0 - 1e-9) if (~inside).any() else \
+        lo + 2.0 * _henrici(eta, float(np.linalg.norm(np.triu(N, 1), "fro")), N.shape[0])
+    if not hi > lo:
+        return None
+    R = np.geomspace(lo, hi, 40)
+    ok = _circle_holds(N, inside, R, eta)
+    return float(R[np.argmax(ok)]) if ok.any() else None
+
+
+def _sigma_min_lower(T22: np.ndarray, z: complex) -> float:
+    """A lower bound of ``sigma_min(zI - T22)``, T22 upper triangular:
+    ``1 / |(zI - T22)^-1|_F``."""
+    inv, info = ztrtri(z * np.eye(T22.shape[0]) - T22, lower=0)
+    if info != 0:
+        return 0.0
+    return float(1.0 / np.linalg.norm(np.triu(inv), "fro"))
+
+
+def _circle_clear(T22: np.ndarray, c: complex, R: float, eta: float) -> bool:
+    """Whether ``sigma_min(zI - T22) > eta`` on the whole circle ``|z - c| = R``:
+    a point z_j with ``s_j = sigma_min(z_j I - T22)`` clears the disk of radius
+    ``s_j - eta`` about it (``sigma_min`` is 1-Lipschitz in z); the circle is
+    sampled, up to 256 points, until consecutive disks overlap on it."""
+    for m in (8, 32, 128, 256):
+        phi = 2.0 * np.pi * np.arange(m) / m
+        clear = np.array([_sigma_min_lower(T22, c + R * np.exp(1j * f)) for f in phi]) - eta
+        chord = 2.0 * R * np.sin(np.pi / m)
+        if np.all(clear > 0.0) and np.all(clear + np.roll(clear, -1) > chord):
+            return True
+        if np.any(clear <= 0.0):
+            return False
+    return False
+
+
+def _cluster_radius(schur, members, lam, eta):
+    """Error radius of each member of a cluster of eigenvalues (None when the
+    cluster cannot be isolated from the rest of the spectrum).
+
+    The complex Schur form of ``Ab`` is reordered (LAPACK ``ztrsen``) to put
+    the k eigenvalues nearest the members first, ``T = [[T11, T12], [0, T22]]``;
+    ``ztrsen`` also returns ``s = 1 / sqrt(1 + |R|_F^2)``, where
+    ``T11 R - R T22 = -T12``.  ``X = [[I, R], [0, I]]`` block-diagonalizes ``T``,
+    so ``X^-1 (T + E) X = diag(T11, T22) + F`` with
+    ``|F| <= |X| |X^-1| |E| = ((r + sqrt(r^2 + 4)) / 2)^2 eta =: eta1``,
+    ``r = |R|_F`` (a block Bauer-Fike argument).  Every eigenvalue z of that
+    matrix has ``sigma_min(zI - T11) <= eta1`` or ``sigma_min(zI - T22) <= eta1``.
+    Within ``T11`` the members are split into groups, each certified by a
+    circle on which ``sigma_min(zI - T11) > eta1`` (:func:`_circle_holds`); a
+    group that cannot be certified is merged with its nearest one (the whole
+    cluster always can).  The cluster is isolated when
+    ``sigma_min(cI - T22) > eta1 + reach`` (``c`` its centre, ``reach`` the
+    radius of a disk about ``c`` holding every circle; ``sigma_min`` is
+    1-Lipschitz in z), ``sigma_min`` bounded below by ``1 / |(cI - T22)^-1|_F``,
+    or else when ``sigma_min(zI - T22) > eta1`` on every circle
+    (:func:`_circle_clear`) and no eigenvalue of ``T22`` lies inside one.  A member's radius is the distance from it to its
+    circle's far side, plus the distance of the members from the Schur form's
+    eigenvalues (two eigensolvers split a defective block differently).
+    """
+    T, Q = schur
+    n = T.shape[0]
+    k = len(members)
+    d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
+    pick = np.argsort(d, kind="stable")[:k]
+    if k == n:
+        T11, eta1, T22 = T, eta, None
+    else:
+        select = np.zeros(n, dtype=np.int32)
+        select[pick] = 1
+        lwork, _ = ztrsen_lwork(select, T, job="E")
+        Ts, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+                                         lwork=max(int(lwork.real), 1))
+        if info != 0 or m != k or not s > 0.0:
+            return None
+        r = np.sqrt(max(1.0 / (s * s) - 1.0, 0.0))
+        eta1 = eta * (0.5 * (r + np.sqrt(r * r + 4.0))) ** 2
+        T11, T22 = Ts[:k, :k], Ts[k:, k:]
+    t = np.diag(T11)
+    nearest = np.min(np.abs(np.diag(T22)[:, None] - t[None, :])) if T22 is not None else np.inf
+    if not eta1 < nearest:                     # sigma_min(cI - T22) <= that distance
+        return None
+    # groups: single linkage of the diagonal closer than eta1 (inseparable); a
+    # large cluster is one group (the search below costs about k^5)
+    _, group = scipy.sparse.csgraph.connected_components(
+        scipy.sparse.csr_matrix(np.abs(t[:, None] - t[None, :]) <= eta1), directed=False)
+    if k > MAX_GROUPED:
+        group[:] = 0
+    cache = {}
+    while True:
+        disks, failed = {}, None
+        for g in np.unique(group):
+            inside = group == g
+            key = inside.tobytes()
+            if key not in cache:
+                c = t[inside].mean()
+                R = _group_disk(T11 - c * np.eye(k), inside, eta1)
+                cache[key] = None if R is None else (c, R)
+            if cache[key] is None:
+                failed = g
+                break
+            disks[g] = cache[key]
+        if failed is None:
+            break
+        inside = group == failed
+        if inside.all():                       # the whole cluster: Henrici's disk
+            c = t.mean()
+            u = float(np.linalg.norm(np.triu(T11, 1), "fro"))
+            disks = {failed: (c, float(np.abs(t - c).max()) + _henrici(eta1, u, k))}
+            break
+        c = t[inside].mean()
+        others = np.flatnonzero(~inside)
+        group[group == group[others[np.argmin(np.abs(t[others] - c))]]] = failed
+    centre = t.mean()
+    reach = max(abs(c - centre) + R for c, R in disks.values())
+    if T22 is not None and not _sigma_min_lower(T22, centre) > eta1 + reach:
+        # the disk about the centre is not clear of T22: each circle then
+        t22 = np.diag(T22)
+        for c, R in disks.values():
+            if np.any(np.abs(t22 - c) <= R) or not _circle_clear(T22, c, R, eta1):
+                return None
+    # each member of lam: the circle of the Schur eigenvalue nearest it
+    near = np.argmin(np.abs(lam[members][:, None] - t[None, :]), axis=1)
+    mismatch = float(d[pick].max())
+    return np.array([abs(lam[i] - disks[group[j]][0]) + disks[group[j]][1] + mismatch
+                     for i, j in zip(members, near)])
+
+
+def _radii(Ab, lam, kappa, first_order, eta) -> np.ndarray:
+    """Error radius of each eigenvalue: the bound of the cluster it belongs to.
+
+    Clusters start as single eigenvalues with the first-order bound
+    ``kappa_i first_order`` (eigenvalues inside each other's disks start as
+    one cluster).  While two clusters' disks overlap, the closest such pair
+    is merged and the merged cluster gets :func:`_cluster_radius`; a cluster
+    that cannot be isolated (``inf``) merges on (one of more than
+    :data:`MAX_GROUPED` takes in as many eigenvalues again, nearest first).
+    The whole spectrum as one cluster always has a finite bound, so this ends
+    with disjoint clusters.
+    A complex pair's members then get the larger of their two radii.
+    Returns the radii and each eigenvalue's cluster label.
+    """
+    n = lam.size
+    with np.errstate(invalid="ignore", over="ignore"):
+        radius = np.where(np.isfinite(kappa), kappa * first_order, np.inf)
+    dist = np.abs(lam[:, None] - lam[None, :])
+    # eigenvalues inside each other's disks (repeated poles) start as one cluster
+    with np.errstate(invalid="ignore"):
+        mutual = dist <= np.minimum(radius[:, None], radius[None, :])
+    _, label = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(mutual),
+                                                         directed=False)
+    schur = None
+    for c in np.flatnonzero(np.bincount(label) > 1):
+        members = np.flatnonzero(label == c)
+        if schur is None:
+            schur = scipy.linalg.schur(Ab, output="complex")
+        r = _cluster_radius(schur, members, lam, eta)
+        radius[members] = np.inf if r is None else r
+    while True:
+        with np.errstate(invalid="ignore"):
+            gap = dist - (radius[:, None] + radius[None, :])
+        overlap = (gap <= 0.0) & (label[:, None] != label[None, :])
+        if not overlap.any():
+            break
+        i, j = np.unravel_index(np.argmin(np.where(overlap, dist, np.inf)), dist.shape)
+        members = np.flatnonzero(label == label[i])
+        if members.size > MAX_GROUPED and np.isinf(radius[i]):
+            # a large cluster that failed takes in as many again, nearest first
+            # (a cascade of single merges would cost about n^5)
+            out = np.flatnonzero(label != label[i])
+            near = out[np.argsort(dist[np.ix_(members, out)].min(axis=0))[:members.size]]
+            for m in np.unique(label[near]):
+                label[label == m] = label[i]
+        else:
+            label[label == label[j]] = label[i]
+        members = np.flatnonzero(label == label[i])
+        if schur is None:
+            schur = scipy.linalg.schur(Ab, output="complex")
+        r = _cluster_radius(schur, members, lam, eta)
+        radius[members] = np.inf if r is None else r
+    for i in np.flatnonzero(lam.imag != 0.0):             # conjugates: one radius
+        j = int(np.argmin(np.abs(lam - lam[i].conjugate())))
+        radius[i] = radius[j] = max(radius[i], radius[j])
+    return radius, label
+
+
+def _kinds(lam, radius) -> np.ndarray:
+    """Kind of each eigenvalue, decided per connected union of error disks
+    ``|z - l_i| <= r_i``: the side it lies on when no disk of it reaches the
+    imaginary axis (a connected union off the axis lies in one half-plane and
+    holds as many eigenvalues of ``A`` as computed ones), else ``"axis"``, and
+    ``"origin"`` for an eigenvalue whose own disk holds 0."""
+    n = lam.size
+    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
+    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
+                                                        directed=False)
+    kind = np.full(n, "stable", dtype="<U8")
+    at_origin = np.abs(lam) <= radius
+    for c in np.unique(comp):
+        m = comp == c
+        if np.any(np.abs(lam[m].real) <= radius[m]):
+            kind[m] = "axis"
+        elif lam[m][0].real > 0.0:
+            kind[m] = "unstable"
+    kind[at_origin] = "origin"
+    return kind
+
+
+def _neutral_only_at_zero_mean(Ab, lam, radius, kind, first_order) -> np.ndarray:
+    """An undecided group of several eigenvalues is neutral only where their mean is 0.
+
+    A disk that holds 0 cannot tell a Jordan block at the origin from one at
+    ``+1e-2`` whose bound reaches past 0; but the mean of a cluster's
+    eigenvalues (the trace of its restriction over k) moves only to first
+    order, by at most ``|P| |E|`` (``P`` the cluster's spectral projector,
+    ``|P| = 1 / s`` with ``s`` from LAPACK ``ztrsen``).  A group of overlapping
+    disks that reaches 0 keeps its ``"origin"`` members only when
+    ``|mean| <= TOL_FACTOR eps |Ab|_F / s``; otherwise all of it is ``"axis"``
+    (undecided, verdict marginal), never neutral.
+    """
+    n = lam.size
+    touch = np.abs(lam[:, None] - lam[None, :]) <= radius[:, None] + radius[None, :]
+    _, comp = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_matrix(touch),
+                                                        directed=False)
+    schur = None
+    for c in np.unique(comp):
+        members = np.flatnonzero(comp == c)
+        if members.size < 2 or not np.any(kind[members] == "origin"):
+            continue
+        s = 1.0
+        if members.size < n:
+            if schur is None:
+                schur = scipy.linalg.schur(Ab, output="complex")
+            T, Q = schur
+            d = np.abs(np.diag(T)[:, None] - lam[members][None, :]).min(axis=1)
+            select = np.zeros(n, dtype=np.int32)
+            select[np.argsort(d, kind="stable")[:members.size]] = 1
+            lwork, _ = ztrsen_lwork(select, T, job="E")
+            _, _, _, m, s, _, info = ztrsen(select, T, Q, job="E", wantq=0,
+                                            lwork=max(int(lwork.real), 1))
+            if info != 0 or m != members.size:
+                s = 0.0
+        with np.errstate(divide="ignore"):
+            bound = first_order / s if s > 0.0 else np.inf
+        if not abs(lam[members].mean()) <= bound or not np.isfinite(bound):
+            kind[members] = "axis"
+    return kind
+
+
 def spectrum(A, vectors: bool = True) -> Spectrum:
     """Classify the eigenvalues of ``A`` (see the module docstring).
 
@@ -265,20 +612,13 @@ def spectrum(A, vectors: bool = True) -> Spectrum:
     Ab, T = balance(A)
     norm = float(np.linalg.norm(Ab, "fro"))
     lam, yl, xr, kappa = _eig(Ab)
-    if np.any(kappa * _EPS > KAPPA_EPS_MAX) and norm > 0:
-        # exactly repeated eigenvalues with parallel eigenvectors (an exactly
-        # defective matrix: the computed Jordan block did not split), where
-        # the first-order bound is meaningless.  The eigenvalues of Ab + E,
-        # |E|_F = eps |Ab|_F, are as good (the solver's backward error is of
-        # that size anyway) and generic: the block splits by its true
-        # sensitivity and the first-order rule applies again.
-        G = np.random.default_rng(0).standard_normal(Ab.shape)
-        lam, yl, xr, kappa = _eig(Ab + G * (_EPS * norm / np.linalg.norm(G, "fro")))
-    radius = TOL_FACTOR * kappa * _EPS * norm
-    kind = np.full(n, "stable", dtype="<U8")
-    kind[lam.real > radius] = "unstable"
-    kind[np.abs(lam.real) <= radius] = "axis"
-    kind[np.abs(lam) <= radius] = "origin"
+    radius, label = _radii(Ab, lam, kappa, TOL_FACTOR * _EPS * norm, BACKWARD_ERROR * _EPS * norm)
+    kind = _kinds(lam, radius)
+    kind = _neutral_only_at_zero_mean(Ab, lam, radius, kind, TOL_FACTOR * _EPS * norm)
+    if n > MAX_GROUPED and np.all(label == label[0]):
+        # no cluster could be isolated: the bound is Henrici's for the whole
+        # matrix, loose enough to hold 0 for all; undecided, never neutral
+        kind[kind == "origin"] = "axis"
     order = np.lexsort((lam.imag, lam.real))
     right = left = None
     if vectors:

@@ -47,6 +47,7 @@ from ..transaction import Transaction, check_folder
 from . import plots
 from .dispersion_plots import report_section as dispersion_section
 from .dispersion_results import is_results_file
+from .margins import pm_text
 from .loops import loop_name, loop_response
 from .sim import (is_angle_label, label_in_degrees, modes, pulse, simulate_many, stability, step,
                   time_grid)
@@ -346,11 +347,16 @@ def analyze_closed_loop(cond: Condition, opt: ReportOptions,
     if cmd:
         series, panels = _series(cl, ys["step"], groups)
         tt, ss, cut = _cut_divergent(t, series)
+        tracking = tracking_errors(cl, cmd, groups[0], tt, ss, opt) if cut is None else []
+        shown = transient_window(tt, [ss[r["series"]] for r in tracking], opt)
         res.step = {"inputs": [cl.inputs[j] for j in cmd], "diverges_at": cut,
-                    "summary": _summ(tt, ss, opt.command_start, opt.settling_band)}
-        res.images["step"] = _image(plots.time_plot(
+                    "summary": _summ(tt, ss, opt.command_start, opt.settling_band),
+                    "tracking": tracking, "shown_to": shown}
+        fig = plots.time_plot(
             tt, ss, title=f"{opt.command_deg:g} deg attitude commands at "
-            f"t={opt.command_start:g} s, {cond.name}", panels=panels))
+            f"t={opt.command_start:g} s, {cond.name}", panels=panels)
+        _mark_steady_state(fig, tracking, shown, float(tt[-1]), opt)
+        res.images["step"] = _image(fig)
     if gust:
         series, panels = _series(cl, ys["gust"], groups)
         tt, ss, cut = _cut_divergent(t, series)
@@ -360,6 +366,106 @@ def analyze_closed_loop(cond: Condition, opt: ReportOptions,
             f"{opt.gust_duration:g} s at t={opt.gust_start:g} s, {cond.name}",
             panels=panels))
     return res
+
+
+def tracking_errors(cl: System, cmd, attitudes, t, series, opt: ReportOptions) -> list[dict]:
+    """The steady state of each commanded attitude against its command.
+
+    ``cmd``: the stepped command inputs, ``attitudes``: the output indices of
+    the first chart panel, ``series``: the plotted series (degrees) by name.
+    One dict per attitude output a command commands
+    (:func:`flixpy.analysis.sim.commanded_outputs`): ``series`` (its name),
+    ``command`` and ``final`` (deg, the last sample of a simulation run until
+    the attitudes settle), ``error`` (final - command), ``settled`` (the
+    response has settled within the band of its final value by the end of
+    the run: the last sample is its steady state) and ``flag``: True when it
+    has and ``|error|`` exceeds the settling band of the command (a tracking
+    error: the loop does not hold the commanded attitude)."""
+    from .sim import commanded_outputs
+    from .stepinfo import step_info
+
+    which = commanded_outputs(cl, cmd)
+    out = []
+    for i in attitudes:
+        if i not in which:
+            continue
+        name = next((k for k in series if k.startswith(f"{i + 1}: ")), None)
+        if name is None:
+            continue
+        final = float(series[name][-1])
+        err = final - opt.command_deg
+        settled = bool(opt.command_start < t[-1] and step_info(
+            t, series[name], step_time=opt.command_start,
+            settling_threshold=opt.settling_band).settled)
+        out.append({"series": name, "input": cl.inputs[which[i]], "command": opt.command_deg,
+                    "final": final, "error": err, "settled": settled,
+                    "flag": settled and bool(abs(err) > opt.settling_band * abs(opt.command_deg))})
+    return out
+
+
+def transient_window(t, attitudes, opt: ReportOptions) -> float:
+    """The end of the time axis of the step chart: the transient, not the
+    slow approach to the steady state.  Four times the longest time, after the
+    command, that a commanded attitude takes to reach half the command (or,
+    one that never does, its largest value), at least 20 s, at most the
+    simulation."""
+    t = np.asarray(t, dtype=float)
+    after = t >= opt.command_start
+    need = 0.0
+    for v in attitudes:
+        v = np.asarray(v, dtype=float)
+        reach = np.flatnonzero(after & (np.abs(v) >= 0.5 * abs(opt.command_deg)))
+        k = int(reach[0]) if reach.size else int(np.argmax(np.where(after, np.abs(v), -1.0)))
+        need = max(need, float(t[k]) - opt.command_start)
+    if not attitudes:
+        return float(t[-1])
+    return float(min(t[-1], max(20.0, opt.command_start + 4.0 * need)))
+
+
+def _mark_steady_state(fig, tracking, shown, t_end, opt: ReportOptions) -> None:
+    """On the attitude panel: the command (dashed black), each commanded
+    attitude's final value (dotted, its colour) with a label at the right
+    edge, a TRACKING ERROR note when one is flagged; the time axis cut to
+    the transient (``shown`` s; the steady state is that of ``t_end``)."""
+    ax = fig.axes[0]
+    colors = {ln.get_label(): ln.get_color() for ln in ax.get_lines()}
+    for a in fig.axes:
+        a.set_xlim(0.0, shown)
+    if not tracking:
+        return
+    from matplotlib.transforms import offset_copy
+
+    ax.axhline(opt.command_deg, color="k", linestyle="--", linewidth=0.8, gid="reference",
+               label=f"command {opt.command_deg:g}°")
+    bad = [r for r in tracking if r["flag"]]
+    ok = [r for r in tracking if r["settled"] and not r["flag"]]
+    if ok:
+        ax.text(0.995, opt.command_deg, f"{len(ok)} of {len(tracking)} within "
+                f"{100 * opt.settling_band:g} % at {t_end:.0f} s", ha="right", va="bottom",
+                transform=ax.get_yaxis_transform(), fontsize=7, gid="reference label")
+    lo, hi = ax.get_ylim()
+    last = None
+    for r in sorted(bad, key=lambda r: r["final"]):     # labels stacked when close
+        color = next((c for lab, c in colors.items() if r["series"].endswith(lab)
+                      or lab.startswith(r["series"].split(" (")[0])), "0.3")
+        ax.axhline(r["final"], color=color, linestyle=":", linewidth=0.9, gid="reference")
+        up = 0.0
+        if last is not None and (r["final"] - last[0]) < 0.06 * (hi - lo):
+            up = last[1] + 8.0
+        last = (r["final"], up)
+        ax.text(0.995, r["final"], f"{r['final']:.2f}° at {t_end:.0f} s", ha="right",
+                va="bottom", transform=offset_copy(ax.get_yaxis_transform(), fig=fig, y=up,
+                                                   units="points"),
+                fontsize=7, color=color, gid="reference label")
+    if bad:
+        ax.text(0.01, 0.97, "TRACKING ERROR: " + ", ".join(
+                f"{r['series'].split(': ', 1)[-1].split(' (')[0]} {r['final']:.2f}°"
+                for r in bad) + f" for {opt.command_deg:g}° commands",
+                transform=ax.transAxes, ha="left", va="top", fontsize=7, color="r",
+                gid="tracking error", bbox=dict(facecolor="white", edgecolor="r",
+                                                 boxstyle="round,pad=0.2"))
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles, loc="lower right", fontsize=7)
 
 
 def _merge(a: ConditionResult, b: ConditionResult) -> ConditionResult:
@@ -570,6 +676,13 @@ def _at(v, w, spec=".2f"):
     return f"{format(v, spec)} @ {w:.4g}"
 
 
+def _pm_at(pm_deg, w):
+    """A phase margin cell: its size, its direction (lag/lead, :func:`pm_text`) and frequency."""
+    if pm_deg is None:
+        return "&ndash;"
+    return f"{_e(pm_text(pm_deg, '.1f'))} @ {w:.4g}"
+
+
 def _img(b64, alt):
     return f'<img alt="{_e(alt)}" src="data:image/svg+xml;base64,{b64}">'
 
@@ -585,7 +698,7 @@ def _margins_table(res: ConditionResult) -> str:
     req = bool(res.checks)
     rows = ["<table class='margins'><tr><th class='l'>loop</th><th class='l'>input</th>"
             "<th>GM increase (dB @ rad/s)</th><th>GM reduction (dB @ rad/s)</th>"
-            "<th>PM (deg @ rad/s)</th><th>delay margin (s)</th>"
+            "<th>PM (deg lag/lead @ rad/s)</th><th>delay margin (s)</th>"
             "<th>disk margin (&plusmn;dB, &plusmn;deg)</th>"
             "<th>gain / phase crossovers</th><th>loop closed</th>"
             + ("<th>requirements</th>" if req else "") + "</tr>"]
@@ -604,7 +717,7 @@ def _margins_table(res: ConditionResult) -> str:
         rows.append(f"<tr><td class='l'>{_e(name)}</td><td class='l'>{_e(m.loop_name)}</td>"
                     f"<td>{_at(m.gm_high_db, m.gm_high_frequency)}</td>"
                     f"<td>{_at(m.gm_low_db, m.gm_low_frequency)}</td>"
-                    f"<td>{_at(m.pm_deg, m.pm_frequency, '.1f')}</td>"
+                    f"<td>{_pm_at(m.pm_deg, m.pm_frequency)}</td>"
                     f"<td>{_num(m.delay_margin, '.3g')}</td><td>{disk}</td>"
                     f"<td>{len(m.gain_crossovers)} / {len(m.phase_crossovers)}</td>"
                     f"<td>{st}</td>{cell}</tr>")
@@ -660,6 +773,25 @@ def _response_table(summary, band=None) -> str:
     return "\n".join(rows)
 
 
+def _tracking_html(tracking, opt: ReportOptions) -> str:
+    rows = ["<table><tr><th class='l'>commanded attitude</th><th>command (deg)</th>"
+            "<th>steady state (deg)</th><th>error (deg)</th><th>error (%)</th></tr>"]
+    for r in tracking:
+        cls = " class='bad'" if r["flag"] else ""        # on the cells: rows 'bad' are requirements
+        pct = 100.0 * r["error"] / r["command"] if r["command"] else math.nan
+        what = " TRACKING ERROR" if r["flag"] else ("" if r.get("settled", True) else
+                                                    " (not settled: not the steady state)")
+        rows.append(f"<tr><td class='l'>{_e(r['series'])}</td><td>{r['command']:g}</td>"
+                    f"<td{cls}>{r['final']:.4g}</td><td{cls}>{r['error']:+.4g}</td>"
+                    f"<td{cls}>{pct:+.1f}{what}</td></tr>")
+    rows.append("</table>")
+    bad = [r for r in tracking if r["flag"]]
+    note = (f"<p class='bad'>Tracking error: {len(bad)} of {len(tracking)} commanded attitudes "
+            f"settle more than {100 * opt.settling_band:g} % away from the command.</p>"
+            if bad else "")
+    return note + "\n".join(rows)
+
+
 def _anchor(name):
     return "c-" + re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-")
 
@@ -709,7 +841,13 @@ def _condition_html(res: ConditionResult, opt: ReportOptions) -> str:
             out.append(f"<p class='bad'>the response diverges (shown up to "
                        f"t = {r['diverges_at']:.3g} s)</p>")
         out.append(_img(res.images[key], html.unescape(what)))     # alt is text, escaped once
+        if key == "step" and r.get("shown_to") is not None and res.t_end is not None \
+                and r["shown_to"] < res.t_end:
+            out.append(f"<p>The chart shows the transient, 0&ndash;{r['shown_to']:g} s; the "
+                       f"final values marked are those at {res.t_end:g} s.</p>")
         out.append(_response_table(r["summary"], opt.settling_band if key == "step" else None))
+        if key == "step" and r.get("tracking"):
+            out.append(_tracking_html(r["tracking"], opt))
     return "\n".join(out)
 
 
@@ -717,7 +855,7 @@ def _trajectory_table(results) -> str:
     req = any(r.checks for r in results)
     rows = ["<table class='trajectory'><tr><th class='l'>condition</th>"
             "<th>min GM increase (dB, loop)</th><th>worst GM reduction (dB, loop)</th>"
-            "<th>min |PM| (deg, loop)</th><th>least damping &zeta; (at &omega;, rad/s)</th>"
+            "<th>min |PM| (deg lag/lead, loop)</th><th>least damping &zeta; (at &omega;, rad/s)</th>"
             "<th>closed loop</th>" + ("<th>requirements</th>" if req else "") + "</tr>"]
     for r in results:
         def pick(attr, key):
@@ -729,7 +867,11 @@ def _trajectory_table(results) -> str:
             return f"{v:.2f} ({_e(name)})"
         gm_hi = pick("gm_high_db", lambda v: v)
         gm_lo = pick("gm_low_db", lambda v: -v)          # the reduction closest to 0 dB
-        pm = pick("pm_deg", abs)
+        pms = [(m.pm_deg, name) for name, m in r.margins if m.pm_deg is not None]
+        pm = "&ndash;"
+        if pms:                                          # the smallest |PM|, with its direction
+            v, name = min(pms, key=lambda x: abs(x[0]))
+            pm = f"{_e(pm_text(v, '.2f'))} ({_e(name)})"
         md = f"{r.modes[0].damping:.4f} ({r.modes[0].frequency_rad_s:.3g})" if r.modes else "&ndash;"
         st = "&ndash;" if r.stability is None else _verdict_html(r.stability.verdict)
         cell = ""
@@ -803,7 +945,7 @@ def save_report(page: str, out_path, hint: str = "") -> Path:
     return out
 
 
-def write_report(folder, out_path="report.html", options: ReportOptions | None = None,
+def write_report(folder, out_path=None, options: ReportOptions | None = None,
                  log: Callable[[str], None] = _quiet, hint: str = "") -> Path:
     """Write the HTML report of every flight condition found in ``folder``.
 
@@ -812,8 +954,9 @@ def write_report(folder, out_path="report.html", options: ReportOptions | None =
     folder : path-like
         Searched recursively for ``*.h5`` systems files (see
         :func:`find_conditions`).
-    out_path : path-like
-        The HTML file to write.
+    out_path : path-like, optional
+        The HTML file to write; default ``folder/report.html`` (beside the
+        inputs, not the current folder).
     options : ReportOptions, optional
         Frequency grid, simulation length and excitations, requirements.
     log : callable, optional
@@ -834,6 +977,8 @@ def write_report(folder, out_path="report.html", options: ReportOptions | None =
     """
     opt = options or ReportOptions()
     t0 = time.perf_counter()
+    if out_path is None:
+        out_path = Path(folder) / "report.html"
     if Path(out_path).parent.is_dir():
         check_folder(Path(out_path).parent, hint)          # say it before the work
     results = analyze_trajectory(folder, opt, log)
