@@ -54,8 +54,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "Space_Plane"
 DISPERSIONS = EXAMPLE / "Dispersions" / "Dispersions_T82.Inp"
-#: main after the marginsfix merge, before the fast margins engine (issue 24)
-BEFORE = "8acf584"
+#: main after the marginsfix, spectrum and ecosystem merges, before the fast margins engine (issue 24)
+BEFORE = "6324ee1"
 TARGETS = {"margins": 5.0, "dispersions": 5.0, "tune": 3.0}
 MODES = (5, 25, 100)
 

@@ -48,8 +48,8 @@ from flixpy.systems_file import load
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "Space_Plane"
-#: main before the fast margins engine (issue 24), after the marginsfix merge
-REFERENCE = "8acf584"
+#: main before the fast margins engine (issue 24): after the marginsfix, spectrum and ecosystem merges
+REFERENCE = "6324ee1"
 #: Dispersed T82 cases checked here (the benchmark checks 200).
 N_DISPERSED = 20
 RTOL, ATOL = 1e-9, 1e-7
