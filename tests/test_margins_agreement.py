@@ -48,7 +48,8 @@ from flixpy.systems_file import load
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "Space_Plane"
-#: main before the fast margins engine (issue 24): after the marginsfix, spectrum and ecosystem merges
+#: main before the fast margins engine (issue 24), after the marginsfix, spectrum and
+#: ecosystem merges
 REFERENCE = "6324ee1"
 #: Dispersed T82 cases checked here (the benchmark checks 200).
 N_DISPERSED = 20
@@ -180,7 +181,8 @@ def _explain(L, old, new, item: str) -> str | None:
         vo, vn = dense(L, wo)[0], dense(L, wn)[0]
         if kind == "gain_crossovers":
             if abs(abs(vn) - 1) > abs(abs(vo) - 1) + 1e-15:
-                return f"{item}: |L| - 1 at the new frequency {abs(vn) - 1:.3g}, old {abs(vo) - 1:.3g}"
+                return (f"{item}: |L| - 1 at the new frequency {abs(vn) - 1:.3g}, "
+                        f"old {abs(vo) - 1:.3g}")
             if not _close(n["phase_deg"], _phase(vn)):
                 return f"{item}: phase {n['phase_deg']} vs dense {_phase(vn)}"
             return None

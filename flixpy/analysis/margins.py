@@ -737,8 +737,11 @@ def _margins(L: System, omega, cl_all: Spectrum | None = None) -> Margins:
     sinph = np.where(mag > 0, l.imag / np.where(mag > 0, mag, 1.0), 0.0)
     ks = [k for k in _sign_changes(sinph)
           if (l.real[k] < 0 or l.real[k + 1] < 0) and not at_pole(k)]
-    for k, xc, Lc, dldw in _crossings(lev, "phase", x, ks, sinph,
-                                      lambda t: (lambda v: v.imag / abs(v) if v != 0 else 0.0)(at(t))):
+    def sin_phase(t):
+        v = at(t)
+        return v.imag / abs(v) if v != 0 else 0.0
+
+    for k, xc, Lc, dldw in _crossings(lev, "phase", x, ks, sinph, sin_phase):
         if not (Lc.real < 0 and math.isfinite(abs(Lc))) or abs(Lc.imag) > 1e-6 * abs(Lc):
             continue                     # the sign change was a pole, not a crossing
         wc = math.exp(xc)
