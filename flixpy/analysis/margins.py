@@ -30,9 +30,16 @@ MATLAB's ``allmargin``, over the whole frequency axis ``0 <= w <= inf``:
 
 Crossings are bracketed on a frequency grid (the given grid, extended to two
 decades beyond the slowest and fastest pole, dense around lightly damped
-poles and zeros) and refined on the exact response (``brentq`` in ``log w``),
-peaks with a bounded scalar optimizer, so the values do not depend on the
-grid spacing.  Frequencies are in rad/s, phases in degrees, gains as ratios
+poles and zeros) evaluated by the modal form of one eigen-decomposition of
+the balanced state matrix (:class:`flixpy.analysis.loop_eval.LoopEvaluator`,
+checked against an exact Hessenberg solve; where the check fails, by
+:class:`flixpy.analysis.freq.FrequencyEvaluator`).  Every crossing, peak and
+extremum is then refined for all brackets at once by a safeguarded Newton
+iteration in ``log w`` on that form and polished by Newton steps on the exact
+solve (refined in extended precision where it cancels), whose values are
+reported, so the values do not depend on the grid spacing; a bracket where
+the iteration finds nothing goes to the scalar search (``brentq``,
+``minimize_scalar``) on the exact solve.  Frequencies are in rad/s, phases in degrees, gains as ratios
 and in dB (``20 log10``), delays in seconds.  See docs/analysis.md.
 """
 
@@ -48,6 +55,7 @@ from scipy.optimize import brentq, minimize_scalar
 from ..errors import FlixpyError
 from ..model import System
 from .freq import FrequencyEvaluator, default_grid, one_blas_thread
+from .loop_eval import LoopEvaluator
 from .loops import AXIS_LOOPS, loop_index, loop_transfer
 from ..spectrum import Spectrum, balance, spectrum
 
@@ -538,21 +546,23 @@ def _wrap180(deg):
 
 def _augment(grid, roots, lo, hi, zeta_max=0.1):
     """Grid plus dense points around lightly damped roots in range."""
-    extra = []
-    for lam in roots:
-        wd = abs(lam.imag)
-        if wd <= 0 or not lo <= wd <= hi:
-            continue
-        sig = abs(lam.real)
-        if sig > zeta_max * abs(lam):
-            continue
-        sig = max(sig, 1e-9 * wd)
-        extra.append(wd + sig * np.sinh(np.linspace(-7.0, 7.0, 81)))
-    if not extra:
+    roots = np.asarray(roots, complex)
+    wd = np.abs(roots.imag)
+    sig = np.abs(roots.real)
+    with np.errstate(invalid="ignore"):
+        keep = (wd > 0) & (lo <= wd) & (wd <= hi) & ~(sig > zeta_max * np.abs(roots))
+    if not keep.any():
         return grid
-    pts = np.concatenate([grid] + extra)
+    wd = wd[keep]
+    sig = np.maximum(sig[keep], 1e-9 * wd)
+    extra = wd[:, None] + sig[:, None] * _SINH_OFFSETS[None, :]
+    pts = np.concatenate([grid, extra.ravel()])
     pts = pts[(pts >= lo) & (pts <= hi)]
     return np.unique(pts)
+
+
+#: Offsets (in half-bandwidths) of the dense points :func:`_augment` adds.
+_SINH_OFFSETS = np.sinh(np.linspace(-7.0, 7.0, 81))
 
 
 def _zeros_siso(A, B, C, D):
@@ -622,7 +632,7 @@ def margins(L: System, omega=None) -> Margins:
         return _margins(L, omega)
 
 
-def _margins(L: System, omega) -> Margins:
+def _margins(L: System, omega, cl_all: Spectrum | None = None) -> Margins:
     if L.n_inputs != 1 or L.n_outputs != 1:
         raise FlixpyError(f"margins need a SISO loop transfer; system '{L.title}' has "
                           f"{L.n_inputs} inputs and {L.n_outputs} outputs "
@@ -634,7 +644,6 @@ def _margins(L: System, omega) -> Margins:
     w = np.unique(w)
     lo, hi = float(w[0]), float(w[-1])
     n = L.n_states
-    ev = FrequencyEvaluator(L.A, L.B, L.C, L.D)
     ol = spectrum(L.A)
     res = Margins(title=L.title, omega_min=lo, omega_max=hi, n_points=0, open_loop_states=n)
     res.open_loop_unstable = ol.n_unstable
@@ -642,7 +651,7 @@ def _margins(L: System, omega) -> Margins:
     res.open_loop_on_imag_axis = ol.n_axis
     res.open_loop_unstable_poles = [complex(p) for p in ol.eigenvalues[ol.mask("unstable")]
                                     if p.imag >= 0]
-    cl = _closed_loop(L, res)
+    cl = _closed_loop(L, res, cl_all)
     D = float(L.D[0, 0])
 
     # ---- the frequencies searched
@@ -673,26 +682,34 @@ def _margins(L: System, omega) -> Margins:
         raise FlixpyError(f"every frequency of the grid ({lo:.4g}..{hi:.4g} rad/s) lies within the "
                           "uncertainty of an open-loop eigenvalue on the imaginary axis: the "
                           "model's entries span too wide a range for its margins", title=L.title)
-    try:
-        # the built-in accuracy check judges the given grid; beyond it (a few
-        # decades past the fastest pole, |L| tiny) relative accuracy is moot
+    # modal grid (checked against the exact solve on the given grid), else the
+    # frequency-response engine with its own accuracy check and fallback
+    lev = LoopEvaluator(L, ol)
+    l = lev.grid(grid, inside)
+    if l is not None:
+        def on_axis(ws):
+            return lev.modal(np.asarray(ws, float))
+    else:
         l = np.empty(grid.size, complex)
-        l[inside] = ev(grid[inside])[:, 0, 0]
-        if not inside.all():
-            l[~inside] = ev(grid[~inside], check=False)[:, 0, 0]
-        res.response = (grid[inside], l[inside])
-    except FlixpyError as exc:
-        raise exc.located(title=L.title)
-    if ev.info.fallback:
-        res.notes.append("frequency response used the Schur fallback "
-                         f"(check deviation {ev.info.check_error:.2g})")
-
-    def at(x):
-        """L at w = exp(x) (infinite at a pole on the imaginary axis)."""
         try:
-            return complex(ev(np.array([math.exp(x)]), check=False)[0, 0, 0])
-        except FlixpyError:
-            return complex(math.inf, 0.0)
+            # the built-in accuracy check judges the given grid; beyond it (a few
+            # decades past the fastest pole, |L| tiny) relative accuracy is moot
+            ev = FrequencyEvaluator(L.A, L.B, L.C, L.D)
+            l[inside] = ev(grid[inside])[:, 0, 0]
+            if not inside.all():
+                l[~inside] = ev(grid[~inside], check=False)[:, 0, 0]
+        except FlixpyError as exc:
+            raise exc.located(title=L.title)
+        if ev.info.fallback:
+            res.notes.append("frequency response used the Schur fallback "
+                             f"(check deviation {ev.info.check_error:.2g})")
+
+        lev.fallback = ev
+
+        def on_axis(ws):
+            return ev(np.asarray(ws, float), check=False)[:, 0, 0]
+    res.response = (grid[inside], l[inside])
+    at = lev.at
 
     # brackets holding an undamped open-loop pole: L passes through infinity
     # there, which changes signs without crossing anything
@@ -707,11 +724,9 @@ def _margins(L: System, omega) -> Margins:
         logmag = np.log(mag)
 
     # ---- gain crossovers: sign changes of log|L|
-    for k in _sign_changes(logmag):
-        if at_pole(k):
-            continue
-        xc = _root(lambda t: math.log(abs(at(t)) or 1e-300), x[k], x[k + 1], logmag[k])
-        Lc = at(xc)
+    ks = [k for k in _sign_changes(logmag) if not at_pole(k)]
+    for k, xc, Lc, _ in _crossings(lev, "gain", x, ks, logmag,
+                                   lambda t: math.log(abs(at(t)) or 1e-300)):
         wc = math.exp(xc)
         ph = math.degrees(math.atan2(Lc.imag, Lc.real))
         pm = _wrap180(ph + 180.0)
@@ -720,16 +735,18 @@ def _margins(L: System, omega) -> Margins:
 
     # ---- phase crossovers: Im L changes sign while Re L < 0
     sinph = np.where(mag > 0, l.imag / np.where(mag > 0, mag, 1.0), 0.0)
-    for k in _sign_changes(sinph):
-        if not (l.real[k] < 0 or l.real[k + 1] < 0) or at_pole(k):
-            continue
-        xc = _root(lambda t: (lambda v: v.imag / abs(v) if v != 0 else 0.0)(at(t)),
-                   x[k], x[k + 1], sinph[k])
-        Lc = at(xc)
+    ks = [k for k in _sign_changes(sinph)
+          if (l.real[k] < 0 or l.real[k + 1] < 0) and not at_pole(k)]
+    def sin_phase(t):
+        v = at(t)
+        return v.imag / abs(v) if v != 0 else 0.0
+
+    for k, xc, Lc, dldw in _crossings(lev, "phase", x, ks, sinph, sin_phase):
         if not (Lc.real < 0 and math.isfinite(abs(Lc))) or abs(Lc.imag) > 1e-6 * abs(Lc):
             continue                     # the sign change was a pole, not a crossing
         wc = math.exp(xc)
-        res.phase_crossovers.append(_phase_crossover(wc, abs(Lc), _change_at(at, xc, Lc)))
+        change = _change_at(at, xc, Lc) if dldw is None else _change_from(Lc, dldw)
+        res.phase_crossovers.append(_phase_crossover(wc, abs(Lc), change))
 
     # ---- the Nyquist plot's ends: w = 0 and w = inf
     l0, dl0, order = _static(L, ol, w_low)
@@ -744,24 +761,26 @@ def _margins(L: System, omega) -> Margins:
 
     # ---- local maxima of |L| and the resonance peaks among them, tagged with
     # the eigenvalue producing each
-    maxima = _gain_maxima(ol, at, x, logmag)
+    maxima = _gain_maxima(ol, at, x, logmag, lev)
     res.gain_maxima = [GainMaximum(wp, _db(Lp)) for wp, Lp, _ in maxima]
     res.transfer = L
-    _peaks(L, ol, at, maxima, res)
+    _peaks(L, ol, lev.at_fast, maxima, res)
 
     # ---- Nyquist count on the indented contour
     if cl is not None:
-        _nyquist(L, ev, ol, cl, res)
+        _nyquist(L, on_axis, ol, cl, res, (grid, l))
 
     # ---- vector margin min |1 + L| and disk margin sup |(1 - L)/(1 + L)|
     d1 = np.abs(1.0 + l)
     k = int(np.argmin(d1))
-    xv, vm = _refine_extremum(lambda t: abs(1.0 + at(t)), x, k, minimize=True)
+    xv, vm = _extremum(lev, ((1.0, 1.0, 1.0),), x, k, False,
+                       lambda t: abs(1.0 + at(t)), lambda v: abs(1.0 + v), l[k])
     res.vector_margin, res.vector_margin_frequency = vm, math.exp(xv)
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.abs((1.0 - l) / (1.0 + l))
     k = int(np.nanargmax(np.where(np.isfinite(f), f, np.inf)))
-    xd, fmax = _refine_extremum(lambda t: _disk_ratio(at(t)), x, k, minimize=False)
+    xd, fmax = _extremum(lev, ((1.0, 1.0, -1.0), (-1.0, 1.0, 1.0)), x, k, True,
+                         lambda t: _disk_ratio(at(t)), _disk_ratio, l[k])
     wd = math.exp(xd)
     for wend, lend in ((0.0, l0), (math.inf, D)):      # the ends of the axis
         if lend is None:
@@ -840,6 +859,84 @@ def _change_at(at, xc, Lc):
     return 2 if dsdk.real > 0 else -2
 
 
+def _change_from(Lc, dldw):
+    """:func:`_change_at` with the derivative ``dL/dw`` given (exact solve)."""
+    if dldw == 0 or not np.isfinite(dldw):
+        return None
+    dsdk = 1j * Lc * Lc / dldw
+    if abs(dsdk.real) <= 1e-8 * abs(dsdk):
+        return None
+    return 2 if dsdk.real > 0 else -2
+
+
+def _crossings(lev, kind, x, ks, fgrid, scalar_fun):
+    """Refined crossings of the brackets ``[x[k], x[k+1]]``, ``k`` in ``ks``:
+    ``(k, log w, L, dL/dw)`` in bracket order, by the vectorized Newton
+    iteration and exact polish (:func:`_newton_roots`); a bracket where that
+    finds no sign change (a near-tangent double crossing) goes to the scalar
+    search :func:`_root` on ``scalar_fun`` (then ``dL/dw`` is None)."""
+    if not ks:
+        return []
+    ks = np.asarray(ks, int)
+    a, b = x[ks], x[ks + 1]
+    xr = _newton_roots(lev, kind, a, b)
+    good = np.isfinite(xr)
+    xp = Lp = Lwp = None
+    if good.any():
+        xp, Lp, Lwp = _polish_roots(lev, kind, xr[good], a[good], b[good])
+    out, j = [], 0
+    for i, k in enumerate(ks):
+        if good[i]:
+            out.append((int(k), float(xp[j]), complex(Lp[j]), complex(Lwp[j])))
+            j += 1
+        else:
+            xc = _root(scalar_fun, x[k], x[k + 1], fgrid[k])
+            out.append((int(k), xc, lev.at(xc), None))
+    return out
+
+
+#: A refined extremum is kept unless it is worse than the grid point by more
+#: than this (relative; the grid's values carry the modal form's error).
+GRID_VALUE_TOL = 1e-9
+#: Grid points closer than this in ``log w`` (the dense points that
+#: :func:`_augment` puts around a root on the imaginary axis are ~1e-6 apart)
+#: do not bound an extremum's bracket.
+BRACKET_GAP = 1e-5
+
+
+def _bracket(x, k):
+    """``(x[i], x[j])``, the grid neighbours of the extremum at ``x[k]``,
+    passing over points within :data:`BRACKET_GAP` of it: which of two nearly
+    equal points is the grid's extremum is decided by rounding."""
+    i = max(k - 1, 0)
+    while i > 0 and x[k] - x[i] < BRACKET_GAP:
+        i -= 1
+    j = min(k + 1, x.size - 1)
+    while j < x.size - 1 and x[j] - x[k] < BRACKET_GAP:
+        j += 1
+    return x[i], x[j]
+
+
+def _extremum(lev, terms, x, k, maximize, fun, value, lk):
+    """:func:`_refine_extremum` by the vectorized Newton iteration on
+    ``sum c log|alpha + beta L|`` (``terms``, see :func:`_ext_fd`); ``fun``
+    is the (exact) value at ``log w``, ``value(L)`` the same of a given ``L``
+    and ``lk`` the grid's ``L`` at ``x[k]``; the scalar search where the
+    bracket ``[x[k-1], x[k+1]]`` holds no stationary point of the right kind."""
+    a, b = _bracket(x, k)
+    if b <= a:
+        return x[k], fun(x[k])
+    xs, _, Ls = _newton_extrema(lev, terms, [a], [b], [x[k]], maximize)
+    if not np.isfinite(xs[0]):
+        return _refine_extremum(fun, x, k, minimize=not maximize)
+    v = value(complex(Ls[0]))
+    vk = value(complex(lk))
+    tol = GRID_VALUE_TOL * abs(vk)                 # (the grid's values are the modal form's)
+    if (v >= vk - tol) if maximize else (v <= vk + tol):
+        return float(xs[0]), float(v)
+    return float(x[k]), float(fun(x[k]))
+
+
 def _static(L: System, ol: Spectrum, w_low: float):
     """``(L(0), dL/ds(0), pole order)`` of L at s = 0.
 
@@ -904,8 +1001,10 @@ def _static(L: System, ol: Spectrum, w_low: float):
         return None, None, m0
 
 
-def _gain_maxima(ol: Spectrum, at, x, logmag) -> list:
-    """Every local maximum of |L| on the grid, refined on the exact response.
+def _gain_maxima(ol: Spectrum, at, x, logmag, lev=None) -> list:
+    """Every local maximum of |L| on the grid, refined on the exact response
+    (all at once by :func:`_newton_extrema` when ``lev`` is given; the bounded
+    scalar search below where that finds no maximum in the bracket).
 
     A maximum found between grid points ``x[k-1]`` and ``x[k+1]`` (``log w``)
     is refined by a bounded scalar search of ``|L(jw)|`` there (kept at the
@@ -922,10 +1021,25 @@ def _gain_maxima(ol: Spectrum, at, x, logmag) -> list:
     lam = ol.eigenvalues
     axis = [int(i) for i in np.flatnonzero(ol.mask("axis")) if lam[i].imag > 0]
     out = []
-    for k in _local_maxima(logmag):
+    ks = _local_maxima(logmag)
+    found = {}
+    if lev is not None and ks:
+        # all at once: vectorized Newton on d log|L| / d log w = 0, exact polish
+        kk = np.array(ks, int)
+        lr = np.array([_bracket(x, k) for k in ks])
+        xs, fs, Ls = _newton_extrema(lev, ((1.0, 0.0, 1.0),), lr[:, 0], lr[:, 1], x[kk], True)
+        found = {int(k): (float(xp), float(fp), complex(Lp))
+                 for k, xp, fp, Lp in zip(kk, xs, fs, Ls) if np.isfinite(xp)}
+    for k in ks:
         near = [i for i in axis if math.exp(x[k - 1]) <= lam[i].imag <= math.exp(x[k + 1])]
         if near:
             out.append((float(lam[near[0]].imag), complex(math.inf, 0.0), near[0]))
+            continue
+        if k in found:
+            xp, fp, Lp = found[k]
+            if fp < logmag[k] - GRID_VALUE_TOL:       # (the grid's values are the modal form's)
+                xp, Lp = x[k], at(x[k])
+            out.append((math.exp(xp), Lp, None))
             continue
         r = minimize_scalar(lambda t: -math.log(abs(at(t)) or 1e-300),
                             bounds=(x[k - 1], x[k + 1]), method="bounded",
@@ -1106,15 +1220,17 @@ def _disk(fmax, wd):
                       math.degrees(2.0 * math.atan(alpha / 2.0)))
 
 
-def _closed_loop(L, res) -> Spectrum | None:
-    """Closed-loop eigenvalues of ``A - B (1 + D)^-1 C``, classified."""
+def _closed_loop(L, res, cl: Spectrum | None = None) -> Spectrum | None:
+    """Closed-loop eigenvalues of ``A - B (1 + D)^-1 C``, classified (``cl``
+    when given: the same closed loop, of all loops closed at once)."""
     A, B, C, D = L.A, L.B, L.C, L.D
     den = 1.0 + float(D[0, 0])
     if abs(den) <= 1e-12:
         res.notes.append("1 + D = 0: the closed loop is not well posed")
         res.closed_loop_stable, res.closed_loop_verdict = False, "not well posed"
         return None
-    cl = spectrum(A - B @ C / den if L.n_states else A, vectors=False)
+    if cl is None:
+        cl = spectrum(A - B @ C / den if L.n_states else A, vectors=False)
     res.closed_loop_eigenvalues = [complex(e) for e in cl.eigenvalues]
     res.closed_loop_unstable = cl.n_unstable
     res.closed_loop_marginal = cl.n_axis
@@ -1128,7 +1244,7 @@ def _closed_loop(L, res) -> Spectrum | None:
 # ---------------------------------------------------------------------------
 # Nyquist count
 
-def _nyquist(L, ev, ol: Spectrum, cl: Spectrum, res):
+def _nyquist(L, on_axis, ol: Spectrum, cl: Spectrum, res, sampled=None):
     """Integer Nyquist count ``Z = P - N`` on the indented contour.
 
     The contour runs up the imaginary axis, around every open-loop pole on
@@ -1222,14 +1338,26 @@ def _nyquist(L, ev, ol: Spectrum, cl: Spectrum, res):
             continue
         if p == 0.0:        # no pole at the origin: start at w = 0 exactly
             w0 = 1e-3 * rmin
-            dphi += _track_w(ev, np.linspace(0.0, w0, 9))
+            dphi += _track_w(on_axis, np.linspace(0.0, w0, 9))
             p = w0
         if q <= p:
             continue
         pts = np.geomspace(p, q, max(int(40 * math.log10(q / p)) + 2, 3))
         pts = _augment(pts, light, p, q, zeta_max=0.5)
-        dphi += _track_w(ev, pts)
-    tail = abs(1.0 + complex(ev(np.array([w_top]), check=False)[0, 0, 0]) - (1.0 + float(L.D[0, 0])))
+        known = None
+        if sampled is not None:
+            # the search grid's values where it covers the piece (it is denser
+            # there); the refinement below resolves any larger step
+            gw, gl = sampled
+            cover = np.flatnonzero((gw > p) & (gw < q))
+            if cover.size:
+                gin = gw[cover]
+                new = pts[(pts < gin[0]) | (pts > gin[-1])]
+                order = np.argsort(np.concatenate([new, gin]), kind="stable")
+                pts = np.concatenate([new, gin])[order]
+                known = np.concatenate([on_axis(new), gl[cover]])[order]
+        dphi += _track_w(on_axis, pts, known)
+    tail = abs(1.0 + complex(on_axis(np.array([w_top]))[0]) - (1.0 + float(L.D[0, 0])))
     if tail > 0.05 * abs(1.0 + float(L.D[0, 0])):
         res.notes.append(f"Nyquist: 1 + L has not settled at {w_top:.3g} rad/s")
     ccw = dphi / math.pi
@@ -1263,15 +1391,16 @@ def _track(fun, t0, t1, npts, max_rounds=30):
     return float(ph[-1] - ph[0])
 
 
-def _track_w(ev, w):
-    """Argument change of 1 + L(jw) along the axis points w (refined)."""
+def _track_w(on_axis, w, known=None):
+    """Argument change of 1 + L(jw) along the axis points w (refined);
+    ``on_axis(w)`` is ``L(jw)``, ``known`` its values at ``w`` if at hand."""
     def fun(ws):
-        return 1.0 + ev(np.asarray(ws, float), check=False)[:, 0, 0]
+        return 1.0 + on_axis(np.asarray(ws, float))
 
     if w[0] == 0.0:
         return _track(fun, w[0], w[-1], w.size)
     t = np.log(w)
-    f = fun(w)
+    f = fun(w) if known is None else 1.0 + known
     for _ in range(30):
         ph = np.unwrap(np.angle(f))
         big = np.flatnonzero(np.abs(np.diff(ph)) > 0.5)
@@ -1284,6 +1413,206 @@ def _track_w(ev, w):
         t, f = t[o], f[o]
     ph = np.unwrap(np.angle(f))
     return float(ph[-1] - ph[0])
+
+
+# ---------------------------------------------------------------------------
+# Vectorized refinement (see flixpy.analysis.loop_eval): every crossing and
+# extremum of one kind is iterated at once by a safeguarded Newton method on
+# the modal form (the exact solve when the modal form failed its check),
+# then polished by one Newton step on the exact solve, whose values are the
+# ones reported.
+
+#: Newton iterations before a bracket is given up to the scalar search.
+NEWTON_ITERATIONS = 60
+#: Newton steps on the exact solve that polish a root or an extremum, at most,
+#: and the step (relative, in log w) below which the polish stops: the values
+#: are carried over that last step by their Taylor series.
+POLISH_STEPS = 4
+POLISH_TOL = 1e-12
+#: The iteration on the modal form stops at this step (relative, in log w):
+#: the polish on the exact solve converges from there in one step.
+NEWTON_TOL = 1e-11
+
+
+def _cross_fd(kind, L, Lw, w):
+    """``(f, df/dx)`` in ``x = log w`` of ``log|L|`` (``gain``) or
+    ``Im L / |L|`` (``phase``)."""
+    with np.errstate(all="ignore"):
+        m = np.abs(L)
+        q = Lw / L
+        if kind == "gain":
+            return np.log(np.where(m > 0, m, 1e-300)), w * q.real
+        return np.where(m > 0, L.imag / np.where(m > 0, m, 1.0), 0.0), w * (L.real / m) * q.imag
+
+
+def _ext_fd(terms, L, Lw, Lww, w):
+    """``(f, f', f'')`` in ``x = log w`` of ``f = sum c log|alpha + beta L|``."""
+    f = np.zeros(L.shape)
+    g = np.zeros(L.shape)
+    h = np.zeros(L.shape)
+    with np.errstate(all="ignore"):
+        for c, al, be in terms:
+            u = al + be * L
+            q1 = be * Lw / u
+            q2 = be * Lww / u
+            f += c * np.log(np.abs(u))
+            g += c * w * q1.real
+            h += c * (w * q1.real + w * w * (q2 - q1 * q1).real)
+    return f, g, h
+
+
+def _newton_roots(ev, kind, a, b):
+    """Roots of :func:`_cross_fd` in the brackets ``[a, b]`` (arrays in
+    ``log w``), converged on the iteration form of ``ev``; NaN where the
+    bracket holds no sign change there."""
+    a, b = np.array(a, float), np.array(b, float)
+    x = np.full(a.size, np.nan)
+    if a.size == 0:
+        return x
+    La = ev.iterate(np.exp(np.concatenate([a, b])))
+    fab, _ = _cross_fd(kind, La[0], La[1], np.exp(np.concatenate([a, b])))
+    fa, fb = fab[:a.size], fab[a.size:]
+    x[fa == 0] = a[fa == 0]
+    x[fb == 0] = b[fb == 0]
+    act = np.flatnonzero((fa * fb < 0) & np.isfinite(fa) & np.isfinite(fb))
+    a, b, fa, fb = a[act], b[act], fa[act], fb[act]
+    xc = a - fa * (b - a) / (fb - fa)
+    xc = np.where((xc > a) & (xc < b), xc, 0.5 * (a + b))
+    live = np.ones(act.size, bool)
+    for _ in range(NEWTON_ITERATIONS):
+        i = np.flatnonzero(live)
+        if i.size == 0:
+            break
+        wi = np.exp(xc[i])
+        Li, Lwi, _ = ev.iterate(wi)
+        f, d = _cross_fd(kind, Li, Lwi, wi)
+        zero = f == 0
+        left = np.sign(f) == np.sign(fa[i])
+        a[i] = np.where(left, xc[i], a[i])
+        fa[i] = np.where(left, f, fa[i])
+        b[i] = np.where(left, b[i], xc[i])
+        fb[i] = np.where(left, fb[i], f)
+        with np.errstate(all="ignore"):
+            xn = xc[i] - f / d
+        bad = ~((xn > a[i]) & (xn < b[i]))
+        xn = np.where(bad, 0.5 * (a[i] + b[i]), xn)
+        step = np.abs(xn - xc[i])
+        tol = NEWTON_TOL * np.maximum(np.abs(xc[i]), 1.0)
+        done = zero | ((step <= tol) & ~bad) | (b[i] - a[i] <= tol)
+        xc[i] = np.where(zero, xc[i], xn)
+        live[i[done]] = False
+    x[act] = xc
+    return x
+
+
+def _polish_roots(ev, kind, x, a, b):
+    """Newton steps of the roots ``x`` on the exact solve (within a bracket
+    width of ``[a, b]``) until the step is below rounding, at most
+    :data:`POLISH_STEPS`; returns ``(x, L, L_w)`` there, the values from the
+    exact ones at the last point evaluated by their Taylor series (the last
+    step is of the order of rounding, its square terms are far below it)."""
+    lo, hi = a - (b - a), b + (b - a)
+    x = np.array(x, float)
+    L = np.zeros(x.size, complex)
+    Lw = np.zeros(x.size, complex)
+    todo = np.arange(x.size)
+    for _ in range(POLISH_STEPS):
+        w = np.exp(x[todo])
+        Lt, Lwt, Lwwt = ev.exact(w, order=2)
+        f, d = _cross_fd(kind, Lt, Lwt, w)
+        with np.errstate(all="ignore"):
+            xn = x[todo] - f / d
+        ok = np.isfinite(xn) & (xn >= lo[todo]) & (xn <= hi[todo]) & (f != 0)
+        xn = np.where(ok, xn, x[todo])
+        dw = np.exp(xn) - w
+        L[todo] = Lt + dw * (Lwt + 0.5 * dw * Lwwt)
+        Lw[todo] = Lwt + dw * Lwwt
+        step = np.abs(xn - x[todo])
+        x[todo] = xn
+        todo = todo[step > POLISH_TOL * np.maximum(np.abs(xn), 1.0)]
+        if todo.size == 0:
+            break
+    if todo.size:                     # not converged: the exact values where it stopped
+        L[todo], Lw[todo], _ = ev.exact(np.exp(x[todo]))
+    return x, L, Lw
+
+
+def _newton_extrema(ev, terms, a, b, x0, maximize):
+    """Stationary points of ``f = sum c log|alpha + beta L|`` (see
+    :func:`_ext_fd`) in ``[a, b]`` from ``x0``, a maximum (``maximize``) or a
+    minimum, iterated on ``ev``'s iteration form and polished by one
+    Newton step on the exact solve.  Returns ``(x, f, L)`` by the exact
+    solve, NaN where ``f'`` does not change sign as required over ``[a, b]``."""
+    a, b, x0 = np.array(a, float), np.array(b, float), np.array(x0, float)
+    sgn = -1.0 if maximize else 1.0            # f' goes from sgn*(-) to sgn*(+)
+    a0, b0 = a.copy(), b.copy()
+    out_x = np.full(a.size, np.nan)
+    out_f = np.full(a.size, np.nan)
+    out_L = np.full(a.size, np.nan, complex)
+    if a.size == 0:
+        return out_x, out_f, out_L
+    wab = np.exp(np.concatenate([a, b]))
+    Lab = ev.iterate(wab, order=2)
+    _, gab, _ = _ext_fd(terms, Lab[0], Lab[1], Lab[2], wab)
+    ga, gb = sgn * gab[:a.size], sgn * gab[a.size:]
+    act = np.flatnonzero((ga < 0) & (gb > 0))
+    a, b, xc = a[act], b[act], np.clip(x0[act], a[act], b[act])
+    a0, b0 = a0[act], b0[act]
+    live = np.ones(act.size, bool)
+    for _ in range(NEWTON_ITERATIONS):
+        i = np.flatnonzero(live)
+        if i.size == 0:
+            break
+        wi = np.exp(xc[i])
+        Li, Lwi, Lwwi = ev.iterate(wi, order=2)
+        _, g, h = _ext_fd(terms, Li, Lwi, Lwwi, wi)
+        g, h = sgn * g, sgn * h
+        zero = g == 0
+        a[i] = np.where(g < 0, xc[i], a[i])
+        b[i] = np.where(g > 0, xc[i], b[i])
+        with np.errstate(all="ignore"):
+            xn = xc[i] - g / h
+        bad = ~((xn > a[i]) & (xn < b[i]) & (h > 0))
+        xn = np.where(bad, 0.5 * (a[i] + b[i]), xn)
+        step = np.abs(xn - xc[i])
+        tol = NEWTON_TOL * np.maximum(np.abs(xc[i]), 1.0)
+        done = zero | ((step <= tol) & ~bad) | (b[i] - a[i] <= tol)
+        xc[i] = np.where(zero, xc[i], xn)
+        live[i[done]] = False
+    # polish: Newton steps on the exact solve (within the bracket) until the
+    # step is below rounding; the values at the last step by the Taylor series
+    # of the exact ones (see _polish_roots)
+    f = np.zeros(xc.size)
+    L = np.zeros(xc.size, complex)
+    todo = np.arange(xc.size)
+    for _ in range(POLISH_STEPS):
+        w = np.exp(xc[todo])
+        Lt, Lwt, Lwwt = ev.exact(w, order=2)
+        ft, g, h = _ext_fd(terms, Lt, Lwt, Lwwt, w)
+        with np.errstate(all="ignore"):
+            xn = xc[todo] - g / h
+        ok = np.isfinite(xn) & (xn >= a0[todo]) & (xn <= b0[todo]) & (sgn * h > 0) & (g != 0)
+        xn = np.where(ok, xn, xc[todo])
+        dw = np.exp(xn) - w
+        L2 = Lt + dw * (Lwt + 0.5 * dw * Lwwt)
+        f2 = _ext_fd(terms, L2, np.zeros_like(L2), np.zeros_like(L2), np.exp(xn))[0]
+        step = np.abs(xn - xc[todo])
+        small = step <= POLISH_TOL * np.maximum(np.abs(xn), 1.0)
+        # a last (tiny) step is taken when it does not make f worse
+        better = (f2 >= ft) if maximize else (f2 <= ft)
+        take = ok & (better | ~small)
+        xc[todo] = np.where(take, xn, xc[todo])
+        L[todo] = np.where(take, L2, Lt)
+        f[todo] = np.where(take, f2, ft)
+        todo = todo[~small & ok]
+        if todo.size == 0:
+            break
+    if todo.size:                     # not converged: the exact values where it stopped
+        Lt = ev.exact(np.exp(xc[todo]), order=0)[0]
+        L[todo] = Lt
+        f[todo] = _ext_fd(terms, Lt, np.zeros_like(Lt), np.zeros_like(Lt), np.exp(xc[todo]))[0]
+    out_x[act], out_f[act], out_L[act] = xc, f, L
+    return out_x, out_f, out_L
 
 
 def loop_margins(open_loop_system: System, loop, closure_sign: float = +1,
@@ -1309,7 +1638,8 @@ def loop_margins(open_loop_system: System, loop, closure_sign: float = +1,
     """
     i = loop_index(open_loop_system, loop)
     L = loop_transfer(open_loop_system, i + 1, closure_sign)
-    res = margins(L, omega)
+    with one_blas_thread():
+        res = _margins(L, omega, _all_closed(open_loop_system, closure_sign))
     res.title = open_loop_system.title
     res.loop = i + 1
     res.loop_name = open_loop_system.inputs[i]
@@ -1333,3 +1663,34 @@ def loop_convention(open_loop_system: System, i: int, closure_sign: float) -> st
               if others else f"the loop closes with u = {s}y")
     return (f"loop {i + 1} ({open_loop_system.inputs[i]}) opened, {closed}; margins of "
             f"L = {'-' if closure_sign > 0 else '+'}G (negative feedback, closed loop 1 + L = 0)")
+
+
+#: The last :func:`_all_closed` result: ``(key, Spectrum)``.
+_ALL_CLOSED = [None, None]
+
+
+def _all_closed(system: System, closure_sign) -> Spectrum | None:
+    """Spectrum of ``A + s B (I - s D)^-1 C``: every loop closed at once.
+
+    Closing the one open loop of any loop transfer gives this same matrix, so
+    the loops of one system share its eigen-decomposition (kept for the last
+    system seen, compared by value).  None when ``I - s D`` is singular
+    (each loop then decides for itself) or the system has no states.
+    """
+    if system.n_states == 0:
+        return None
+    s = float(closure_sign)
+    key = (s, system.A.tobytes(), system.B.tobytes(), system.C.tobytes(), system.D.tobytes())
+    last_key, last = _ALL_CLOSED
+    if last_key == key:
+        return last
+    M = np.eye(system.n_inputs) - s * system.D
+    try:
+        if np.linalg.cond(M) > 1e12:
+            return None
+        K = np.linalg.solve(M, system.C)
+    except np.linalg.LinAlgError:
+        return None
+    cl = spectrum(system.A + s * system.B @ K, vectors=False)
+    _ALL_CLOSED[:] = [key, cl]
+    return cl
