@@ -234,3 +234,30 @@ def test_lost_workers_and_restarts_are_told_and_kept(loop_job, monkeypatch, caps
         assert f.attrs["restarts"] == made[0].restarts >= 1
         assert f.attrs["lost_workers"] == made[0].lost_workers >= 1
     _every_case_its_own(d / "r.h5", j)
+
+
+def test_the_scheduler_lost_mid_run_says_so_and_keeps_the_finished_cases(loop_job):
+    """The scheduler goes away after 10 results (its machine rebooted, the job ended):
+    the client gives up reconnecting and cancels every future.  The run says that the
+    connection was lost (WorkersLost, a FlixpyError: exit 1, one line) and keeps the
+    finished cases for --resume; it ended in 'internal error: FuturesCancelledError',
+    raised by distributed.wait, with nothing kept."""
+    from flixpy.dispersion.executors import WorkersLost
+
+    distributed = _distributed()
+    d, j = loop_job
+    notes = []
+    with _cluster(distributed, n_workers=1, processes=False, threads_per_worker=1) as cluster, \
+            distributed.Client(cluster.scheduler_address, timeout="2s") as client, \
+            DaskExecutor(client=client) as ex:
+        def progress(done, total):
+            if done == 10:
+                cluster.close()
+
+        with pytest.raises(WorkersLost) as e:
+            run(j, d / "lost.h5", ex, progress=progress, notice=notes.append)
+    assert "lost the connection" in str(e.value), str(e.value)
+    assert any("connection to the workers was lost" in n for n in notes), notes
+    assert all("\n" not in n for n in notes), notes        # each told on one line
+    with h5py.File(d / "lost.h5") as f:
+        assert not f.attrs["complete"] and 10 <= f.attrs["cases_run"] < 60

@@ -345,6 +345,11 @@ class DaskExecutor(CaseExecutor):
             return set()
         except TimeoutError:
             return set()
+        except cf.CancelledError:
+            # a lost connection to the scheduler cancels every future, and wait raises
+            # FuturesCancelledError: hand them back, their result() says the connection
+            # was lost (run_cases reconnects or ends with WorkersLost)
+            return {f for f in futures if f.done() or f.cancelled()}
         return set(res.done)
 
     def lost(self, exc):
@@ -515,5 +520,5 @@ def run_cases(executor: CaseExecutor, fn: Callable, job, cases, *, window: int |
 
 
 def _what(exc: BaseException) -> str:
-    text = str(exc)
+    text = " ".join(str(exc).split())          # one line (Dask's messages have several)
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
