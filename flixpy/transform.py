@@ -735,9 +735,9 @@ class MatlabT(DatasetTransformer):
     def system(self, t):
         what, fname = t
         name = str(fname).strip()
-        if not name.lower().endswith(".m"):
-            raise self.err(f"expected an m-file name ending in .m, found '{name}'", fname.line)
         self._inside_output_folder(name, "m-file name", fname.line)
+        if not name.endswith(".m"):             # Matlab calls only a lower-case .m
+            raise self.err(f"expected an m-file name ending in .m, found '{name}'", fname.line)
         return ds.MatlabConversion(what="System", filename=name, what_line=what.line,
                                    filename_line=fname.line, **self.common())
 

@@ -331,3 +331,24 @@ def test_matrix_conversion_file_name_outside_the_folder_is_refused_at_parse():
         parse_text(text, "f.Inp")
     assert str(ei.value) == ("f.Inp:4: Matlab conversion 'Gains': file name '../../Kq.mat' "
                              "contains '..': expected a file name inside the output folder")
+
+
+@pytest.mark.parametrize("mfile,why", [
+    ("startup.M", "expected an m-file name ending in .m, found 'startup.M'"),
+    ("2startup.m", "m-file name '2startup' is not a valid Matlab name"),
+    ("../startup.M", "m-file name '../startup.M' contains '..'"),
+])
+def test_mfile_name_that_is_not_a_matlab_function_name_is_refused_at_its_line(capsys, tmp_path,
+                                                                              mfile, why):
+    """An upper-case '.M' passed the parser (which compared in lower case) and was refused
+    by the exporter as "must end in .m" at the dataset's first line, not at the name's;
+    a name Matlab cannot call was refused at the dataset's line too."""
+    from cli_helper import run_cli
+
+    inp, line, before = _t20_run_folder(tmp_path, mfile)
+    code, out, err = run_cli(capsys, "run", inp)
+    assert code == 1, err
+    assert f"flixpy: error: Design_T20.Inp:{line}: Matlab conversion 'Pitch Design Model': " \
+           f"{why}" in err, err
+    assert "Traceback" not in err and "internal error" not in err
+    assert {p.name: p.read_bytes() for p in inp.parent.iterdir()} == before

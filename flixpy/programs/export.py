@@ -290,8 +290,12 @@ def export_files(ds, sf, out_dir, mat_format: str = "ascii") -> list[tuple[Path,
             if not ds.filename:
                 raise FlixpyError("no m-file name: a System conversion needs the "
                                   "m-file name on its 4th line")
-            data = system_to_mfile(sf.system(ds.title), ds.filename,
-                                   origin=sf.path.name if sf.path else None).encode("utf-8")
+            system = sf.system(ds.title)
+            try:
+                data = system_to_mfile(system, ds.filename,
+                                       origin=sf.path.name if sf.path else None).encode("utf-8")
+            except FlixpyError as e:            # the name: at its line
+                raise e.located(line=ds.filename_line or None) from None
             rel = Path(ds.filename)
             if rel.suffix != ".m":
                 rel = rel.with_name(rel.name + ".m")
