@@ -15,6 +15,8 @@ construction; the checks are the bound's two claims:
   is undecided (``"axis"`` or ``"origin"``), never stable or unstable.
 """
 
+import re
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -206,3 +208,22 @@ def test_a_block_whose_bound_reaches_the_origin_is_undecided_not_neutral(mu, s):
     sp = spectrum(A)
     assert np.any(np.abs(sp.eigenvalues) <= sp.radius)      # the bound reaches the origin
     assert set(sp.kind) == {"axis"} and sp.verdict == "marginal"
+
+
+def test_an_undecided_cluster_prints_on_the_axis_in_the_damp_table():
+    """A 6-block at +0.01 under a similarity: its bound reaches the axis, so every member
+    is 'imaginary axis' (undecided).  Each row must read as such: real part 0 and the
+    printed imaginary part matching wn = |Im|.  The table zeroed each part against the
+    member's own radius: one row printed '0.0127198  imaginary axis' (off the axis) and
+    others '0' with wn 0.00157 (an eigenvalue 0 of natural frequency 0.00157)."""
+    k = 6
+    A = mix(1e-2 * np.eye(k) + np.eye(k, k=1), seed=0)
+    rows = damp(System("undecided", A, np.ones((k, 1)), np.ones((1, k)), [[0]]))
+    assert [r.kind for r in rows] == ["axis"] * k
+    lines = damp_table(rows).splitlines()[1:]
+    for r, line in zip(rows, lines):
+        m = re.match(r"^\s*(\S+)(?: ([+-]\S+)j)?\s+imaginary axis\s+(\S+)\s", line)
+        assert m, line
+        assert float(m.group(1)) == 0.0, line
+        im = float(m.group(2)) if m.group(2) else 0.0
+        assert abs(im) == pytest.approx(float(m.group(3)), rel=1e-5), line

@@ -143,12 +143,14 @@ def damp_table(rows: list[DampRow]) -> str:
 
     A real or imaginary part within the eigenvalue's own error bound prints
     as 0 (the noise of a computed zero, such as ``2e-14 + 2e-08j`` for a
-    rigid-body double integrator), as the classification reads it."""
+    rigid-body double integrator), as the classification reads it.  A row on the
+    imaginary axis (also a member of a cluster whose bound reaches the axis: undecided)
+    prints its real part as 0 and its imaginary part as computed, the ``wn`` it shows."""
     cells = [("eigenvalue", "", "wn (rad/s)", "zeta", "tau (s)", "class",
               "dominant state (participation)")]
     for r in rows:
-        re_ = 0.0 if abs(r.eigenvalue.real) <= r.radius else r.eigenvalue.real
-        im = 0.0 if abs(r.eigenvalue.imag) <= r.radius else r.eigenvalue.imag
+        re_ = 0.0 if abs(r.eigenvalue.real) <= r.radius or r.kind == "axis" else r.eigenvalue.real
+        im = 0.0 if abs(r.eigenvalue.imag) <= r.radius and r.kind != "axis" else r.eigenvalue.imag
         ev = f"{re_: .6g}" + (f" {im:+.6g}j" if im != 0.0 else "")
         cells.append((ev, _KIND_MARK[r.kind], _num(r.frequency_rad_s, ".6g"),
                       _num(r.damping, ".4g"), _num(r.time_constant_s, ".4g"), r.mode_class,
