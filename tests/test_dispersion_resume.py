@@ -291,3 +291,25 @@ def test_sigint_keeps_the_finished_cases_and_resume_gives_the_uninterrupted_file
         "flixpy: error: r.h5: cannot resume: the seed is 4082 in the file, 7 now"), err
     assert len([ln for ln in err.splitlines() if "error" in ln]) == 1
     assert (tmp_path / "r.h5").read_bytes() == before
+
+
+def test_ctrl_c_while_the_local_workers_start_kills_none_of_them(capfd):
+    """Ctrl-C reaches the whole process group, the workers too.  A worker still importing
+    flixpy (before its initializer ignores SIGINT) died with a KeyboardInterrupt traceback
+    on the terminal ('flixpy dispersions' interrupted in its first seconds).  Workers now
+    start with SIGINT blocked: SIGINTs sent to them from their first moment on change
+    nothing, the case gives its result, and nothing is printed."""
+    with LocalExecutor(2) as ex:
+        ex.start(divmod, 7)
+        fut = ex.submit(3)
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and not fut.done():
+            for pid in ex.worker_pids():
+                try:
+                    os.kill(pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+            time.sleep(0.005)
+        assert fut.result(timeout=60) == (2, 1)
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err

@@ -168,6 +168,26 @@ def _run_installed(k):
     return _FN(_JOB, k)
 
 
+class _QuietStart(multiprocessing.context.SpawnProcess):
+    """A spawned worker started with SIGINT blocked (the signal mask survives ``exec``):
+    Ctrl-C reaches the whole process group, and a worker still importing flixpy, before
+    :func:`_install` ignores SIGINT, died with a KeyboardInterrupt traceback.  A SIGINT
+    that reaches the parent meanwhile waits until the worker has started."""
+
+    def start(self):
+        block = getattr(signal, "pthread_sigmask", None)
+        old = block(signal.SIG_BLOCK, {signal.SIGINT}) if block else None
+        try:
+            super().start()
+        finally:
+            if block:
+                block(signal.SIG_SETMASK, old)
+
+
+class _QuietSpawn(multiprocessing.context.SpawnContext):
+    Process = _QuietStart
+
+
 class LocalExecutor(CaseExecutor):
     """Worker processes on this machine (``workers``: default all cores)."""
 
@@ -186,7 +206,7 @@ class LocalExecutor(CaseExecutor):
 
     def _new_pool(self):
         return cf.ProcessPoolExecutor(max_workers=self.workers,
-                                      mp_context=multiprocessing.get_context("spawn"),
+                                      mp_context=_QuietSpawn(),
                                       initializer=_install, initargs=self._init)
 
     def submit(self, k):
