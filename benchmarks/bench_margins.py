@@ -51,6 +51,8 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+from old_tree import export_package  # noqa: E402  (tests/old_tree.py)
 EXAMPLE = ROOT / "examples" / "Space_Plane"
 DISPERSIONS = EXAMPLE / "Dispersions" / "Dispersions_T82.Inp"
 #: main after the marginsfix, spectrum and ecosystem merges, before the fast margins engine (issue 24)
@@ -148,12 +150,7 @@ print(json.dumps(out))
 
 def export(rev: str, dest: Path) -> Path:
     """The package of commit ``rev``, importable from ``dest``."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "flixpy", "grammar"],
-                             check=True, capture_output=True).stdout
-    dest.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
-    shutil.copytree(dest / "grammar", dest / "flixpy" / "grammar")
-    return dest
+    return export_package(rev, dest)
 
 
 def run(tree: Path, task: str, **arg) -> dict:

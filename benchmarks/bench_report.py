@@ -43,6 +43,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+from old_tree import export_package  # noqa: E402  (tests/old_tree.py)
 EXAMPLE = ROOT / "examples" / "Space_Plane"
 #: main when the report work began (issue 12's report-speed item)
 BEFORE = "32404bd"
@@ -51,12 +53,7 @@ TARGET_S = 6.0
 
 def _export(rev: str, dest: Path) -> Path:
     """The package of commit ``rev``, importable from ``dest``."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "flixpy", "grammar"],
-                             check=True, capture_output=True).stdout
-    dest.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
-    shutil.copytree(dest / "grammar", dest / "flixpy" / "grammar")      # its package-dir mapping
-    return dest
+    return export_package(rev, dest)
 
 
 def _report(tree: Path, folder: Path, out: Path, *extra) -> float:

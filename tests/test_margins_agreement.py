@@ -32,7 +32,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -45,6 +44,7 @@ from flixpy import System
 from flixpy.analysis import all_loop_margins
 from flixpy.analysis.loops import loop_transfer
 from flixpy.systems_file import load
+from old_tree import export_package
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "Space_Plane"
@@ -58,12 +58,7 @@ RTOL, ATOL = 1e-9, 1e-7
 
 def export_reference(dest: Path, rev: str = REFERENCE) -> Path:
     """The flixpy package of commit ``rev``, importable from ``dest``."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "flixpy", "grammar"],
-                             check=True, capture_output=True).stdout
-    dest.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
-    shutil.copytree(dest / "grammar", dest / "flixpy" / "grammar")
-    return dest
+    return export_package(rev, dest)
 
 
 _RUN_OLD = """
